@@ -1,0 +1,738 @@
+"""Physical parameters of the jumping 6-leg tensegrity robot.
+
+Everything here is a validated, immutable :class:`Params` dataclass. Its
+defaults are the "standard" preset of the report (table 2.1).
+
+Units
+-----
+Every value is in SI units, with one exception: angles are in **degrees**, and
+those fields end in ``_deg``. Each field name ends in its unit (``_m``,
+``_kg``, ``_N_per_m``, ``_Nm_per_rad`` ...). Dimensionless values have no
+suffix. The ``*_rad`` properties (:attr:`Params.rest_angle_rad`,
+:attr:`Params.joint_max_rad`, :attr:`Params.joint_min_rad`) give the angles in
+radians. Those are what the dynamics and the joint-limit barrier use.
+
+Sign conventions
+----------------
+* A joint angle ``alpha`` is the *interior* angle between the two half-bars of
+  a leg: ``180 deg`` is a straight leg and smaller values mean a more folded
+  (compressed) leg. The joint limits require ``joint_min_deg <= alpha <=
+  joint_max_deg``.
+* Stiffness, damping, torque, friction coefficients and gravity are stored as
+  non-negative **magnitudes**. The dynamics layer decides which way they act:
+
+  - gravity acts along ``-z`` with magnitude ``gravity_m_s2``;
+  - ``motor_torque_Nm`` is the torque magnitude that compresses a leg (it closes
+    the joint, which decreases ``alpha``). ``motor_torque_limit_Nm`` is the
+    symmetric actuator limit ``|tau| <= motor_torque_limit_Nm``;
+  - cables pull only. They exert force only while their length is greater than
+    the rest length (taut), and so does their damping;
+  - the joint spring pulls ``alpha`` back towards ``rest_angle_deg``.
+* The joint-limit barrier (``alpha`` in rad) is
+  ``V = E0 * (exp(p*(alpha - alpha_max)) + exp(p*(alpha_min - alpha)))``
+  with ``E0 = limit_energy_J`` and ``p = limit_steepness_per_rad``.
+* Ground contact (Hunt-Crossley): ``F_N = k_g * d**n * (1 + c_g * d_dot)`` for
+  penetration ``d > 0`` (``d_dot > 0`` while penetrating deeper), with
+  ``k_g = ground_stiffness`` [N/m^n], ``n = ground_exponent`` and
+  ``c_g = ground_damping_s_per_m``.
+* Friction (Stribeck): ``mu(v) = mu_k + (mu_s - mu_k) * exp(-(|v|/v_s)**e)``
+  with ``v_s = stribeck_velocity_m_s`` and ``e = stribeck_exponent``. The sign of
+  the slip velocity ``sgn(v_T)`` is smoothed over ``friction_reg_velocity_m_s``.
+
+Damping
+-------
+The report (section 3.2.5) gives damping as dimensionless ratios ``zeta``. This
+module stores physical SI damping coefficients. Convert a ratio with
+:func:`damping_from_ratio`:
+
+* cable:  ``c = zeta * 2 * sqrt(k * m_eff)`` where ``m_eff = m1*m2/(m1+m2)`` is the
+  reduced mass of the cable's two end nodes (:func:`reduced_mass`);
+* joint:  ``c = zeta * 2 * sqrt(kappa * I_eff)`` where ``I_eff`` is the effective
+  moment of inertia about the joint.
+
+Validation
+----------
+There is one rule for each field, kept in :data:`FIELD_RULES` (built from the
+dataclass field metadata). Cross-field rules are in :data:`CROSS_RULES`. The
+checks, the generated docs and the error messages all come from these two
+tables. A rule that fails raises :class:`ParameterError`, a ``ValueError``,
+whose message names the field, the value and the allowed range, e.g.
+``cable_stiffness_N_per_m = -1.0 is not allowed: must be > 0 (N/m)``.
+
+Files
+-----
+:func:`load_toml` / :func:`save_toml` read and write flat TOML files (top-level
+keys are field names, plus an optional ``preset = "..."`` base).
+:func:`save_toml` writes atomically and the round trip is exact.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import operator
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+try:  # Python >= 3.11
+    import tomllib as _toml
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as _toml  # type: ignore[no-redef]
+
+__all__ = [
+    "ParameterError",
+    "Rule",
+    "CrossRule",
+    "Params",
+    "FIELD_RULES",
+    "CROSS_RULES",
+    "PRESETS",
+    "preset",
+    "damping_from_ratio",
+    "reduced_mass",
+    "load_toml",
+    "loads_toml",
+    "save_toml",
+    "dumps_toml",
+]
+
+
+class ParameterError(ValueError):
+    """Raised for an invalid parameter value, name, preset or parameter file.
+
+    ``field`` holds the offending field or key name when there is exactly one
+    (otherwise ``None``).
+    """
+
+    def __init__(self, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+# --------------------------------------------------------------------------
+# Rule table
+# --------------------------------------------------------------------------
+
+
+def _fmt(x: float) -> str:
+    """Short bound formatting: 0 instead of 0.0, 180 instead of 180.0."""
+    return repr(int(x)) if float(x).is_integer() and abs(x) < 1e15 else repr(x)
+
+
+@dataclass(frozen=True)
+class Rule:
+    """Validation and documentation rule for one :class:`Params` field.
+
+    Numeric rules use ``gt``/``ge`` (lower bound, exclusive/inclusive) and
+    ``lt``/``le`` (upper bound). Categorical rules use ``choices``.
+    ``optional`` allows ``None``.
+    """
+
+    unit: str
+    doc: str
+    ref: str = ""
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    choices: tuple[str, ...] | None = None
+    optional: bool = False
+
+    @property
+    def kind(self) -> str:
+        """``"choice"`` for string fields, otherwise ``"real"``."""
+        return "choice" if self.choices is not None else "real"
+
+    def describe(self) -> str:
+        """Human-readable constraint, e.g. ``must be in (0, 180] (deg)``."""
+        if self.choices is not None:
+            text = "must be one of " + ", ".join(repr(c) for c in self.choices)
+        else:
+            lo = (f"> {_fmt(self.gt)}" if self.gt is not None
+                  else f">= {_fmt(self.ge)}" if self.ge is not None else None)
+            hi = (f"< {_fmt(self.lt)}" if self.lt is not None
+                  else f"<= {_fmt(self.le)}" if self.le is not None else None)
+            if lo and hi:
+                lb = "(" if self.gt is not None else "["
+                rb = ")" if self.lt is not None else "]"
+                lv = self.gt if self.gt is not None else self.ge
+                hv = self.lt if self.lt is not None else self.le
+                text = f"must be in {lb}{_fmt(lv)}, {_fmt(hv)}{rb}"
+            elif lo or hi:
+                text = f"must be {lo or hi}"
+            else:
+                text = "must be a finite real number"
+        if self.optional:
+            text += " or None"
+        if self.unit:
+            text += f" ({self.unit})"
+        return text
+
+    def check(self, name: str, value: Any) -> Any:
+        """Return the normalised value (ints become floats) or raise ParameterError."""
+
+        def fail(extra: str = "") -> ParameterError:
+            return ParameterError(
+                f"{name} = {value!r} is not allowed: {self.describe()}{extra}", field=name
+            )
+
+        if value is None:
+            if self.optional:
+                return None
+            raise fail(", got None")
+        if self.choices is not None:
+            if not isinstance(value, str):
+                raise fail(f", got {type(value).__name__}")
+            if value not in self.choices:
+                raise fail()
+            return value
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise fail(f"; expected a real number, got {type(value).__name__}")
+        x = float(value)
+        if not math.isfinite(x):
+            raise fail("; the value must be finite")
+        if ((self.gt is not None and not x > self.gt)
+                or (self.ge is not None and not x >= self.ge)
+                or (self.lt is not None and not x < self.lt)
+                or (self.le is not None and not x <= self.le)):
+            raise fail()
+        return x
+
+
+def _param(default: Any, unit: str, doc: str, ref: str = "", **bounds: Any) -> Any:
+    """Dataclass field with its :class:`Rule` in the metadata (the one rule table)."""
+    return field(default=default, metadata={"rule": Rule(unit, doc, ref, **bounds)})
+
+
+_REF21 = "report table 2.1"
+
+
+@dataclass(frozen=True)
+class CrossRule:
+    """A rule relating ``name`` to a bound computed from other fields.
+
+    It holds when ``op(params.<name>, bound(params))`` is true. ``bound_desc`` is
+    the bound as the message shows it (e.g. ``"leg_length_m/4"``).
+    """
+
+    name: str
+    op: str
+    bound_desc: str
+    bound: Callable[["Params"], float]
+    unit: str = ""
+
+    _OPS = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+
+    def holds(self, p: "Params") -> bool:
+        return bool(self._OPS[self.op](getattr(p, self.name), self.bound(p)))
+
+    def error(self, p: "Params") -> ParameterError:
+        value = getattr(p, self.name)
+        desc = f"{self.bound_desc} = {self.bound(p)!r}"
+        unit = f" ({self.unit})" if self.unit else ""
+        return ParameterError(
+            f"{self.name} = {value!r} is not allowed: must be {self.op} {desc}{unit}",
+            field=self.name,
+        )
+
+
+# --------------------------------------------------------------------------
+# Params
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Params:
+    # The class docstring is built from FIELD_RULES below (one line per field).
+
+    # -- geometry and mass -------------------------------------------------
+    leg_length_m: float = _param(
+        0.30, "m", "total stretched leg length l_l (two half-bars of l_l/2)", _REF21, gt=0)
+    bar_radius_m: float = _param(
+        0.005, "m", "radius of the (solid) carbon-fibre bar; also < leg_length_m/4",
+        _REF21, gt=0)
+    bar_density_kg_m3: float = _param(
+        1900.0, "kg/m^3", "bar material density rho (carbon fibre)", _REF21, gt=0)
+    attached_mass_kg: float = _param(
+        0.618, "kg", "motor + battery mass attached to each leg", _REF21, ge=0)
+    attached_mass_placement: str = _param(
+        "point", "", "'point': the attached mass is split equally between the two "
+        "half-bars as point masses attached_mass_offset_m from the joint; 'uniform': "
+        "spread uniformly along the half-bars", "report sec. 2.1",
+        choices=("point", "uniform"))
+    attached_mass_offset_m: float = _param(
+        0.02, "m", "distance of each attached point mass from the joint along its "
+        "half-bar; also < half_bar_length_m", "report sec. 2.1", ge=0)
+    # -- springs -------------------------------------------------------------
+    joint_stiffness_Nm_per_rad: float = _param(
+        50.0, "N·m/rad", "torsional joint stiffness kappa (the report writes N/rad)",
+        _REF21, gt=0)
+    cable_stiffness_N_per_m: float = _param(
+        2500.0, "N/m", "cable stiffness k (tension only)", _REF21, gt=0)
+    rest_angle_deg: float = _param(
+        160.0, "deg", "joint rest angle alpha_r (interior angle, 180 = straight)",
+        _REF21, gt=0, le=180)
+    cable_prestrain: float = _param(
+        0.20, "-", "cable prestrain delta of eq. 2.4", "report eq. 2.4, table 2.1",
+        ge=0, lt=1)
+    cable_rest_length_m: float | None = _param(
+        None, "m", "explicit cable rest length; None = derived from eq. 2.4 "
+        "(cable_rest_length_eq24_m)", "report eq. 2.4", gt=0, optional=True)
+    # -- damping ---------------------------------------------------------------
+    cable_damping_Ns_per_m: float = _param(
+        2.0, "N·s/m", "cable damping c (acts only while the cable is taut); "
+        "from a ratio: damping_from_ratio(zeta, k, m_eff)", "report sec. 3.2.5", ge=0)
+    joint_damping_Nms_per_rad: float = _param(
+        0.01, "N·m·s/rad", "joint bending damping; from a ratio: "
+        "damping_from_ratio(zeta, kappa, I_eff)", "report sec. 3.2.5", ge=0)
+    roll_stiffness_Nm_per_rad: float = _param(
+        30.0, "N·m/rad", "bend-plane roll spring about the leg axis (0 = free roll)",
+        "report sec. 3.2.5", ge=0)
+    roll_damping_Nms_per_rad: float = _param(
+        0.05, "N·m·s/rad", "bend-plane roll damping about the leg axis",
+        "report sec. 3.2.5", ge=0)
+    # -- joint limits (exponential barrier) ------------------------------------
+    joint_max_deg: float = _param(
+        160.0, "deg", "upper joint limit alpha_max (interior angle)",
+        "report sec. 2.2", gt=0, le=180)
+    joint_min_deg: float = _param(
+        30.0, "deg", "lower joint limit alpha_min; also < joint_max_deg",
+        "report sec. 2.2", gt=0, le=180)
+    limit_steepness_per_rad: float = _param(
+        200.0, "1/rad", "barrier steepness p", "report sec. 2.2", gt=0)
+    limit_energy_J: float = _param(
+        0.01, "J", "barrier energy scale E0", "report sec. 2.2", gt=0)
+    # -- motor -------------------------------------------------------------------
+    motor_torque_Nm: float = _param(
+        50.0, "N·m", "motor torque tau_m used to compress a leg; also "
+        "<= motor_torque_limit_Nm", _REF21, ge=0)
+    motor_torque_limit_Nm: float = _param(
+        50.0, "N·m", "actuator torque limit (+/-)", _REF21, gt=0)
+    # -- environment / ground contact ------------------------------------------
+    gravity_m_s2: float = _param(
+        9.81, "m/s^2", "gravitational acceleration along -z (0 allowed for tests)",
+        "", ge=0)
+    ground_stiffness: float = _param(
+        5.0e5, "N/m^ground_exponent", "Hunt-Crossley normal stiffness k_g",
+        "report sec. 3.3", gt=0)
+    ground_exponent: float = _param(
+        1.5, "-", "Hunt-Crossley exponent n", "report sec. 3.3", ge=1)
+    ground_damping_s_per_m: float = _param(
+        1.0, "s/m", "Hunt-Crossley damping factor c_g: F = k_g*d^n*(1 + c_g*d_dot)",
+        "report sec. 3.3", ge=0)
+    friction_mu_s: float = _param(
+        0.45, "-", "static friction coefficient mu_s", "report sec. 3.3", ge=0)
+    friction_mu_k: float = _param(
+        0.35, "-", "kinetic friction coefficient mu_k; also <= friction_mu_s",
+        "report sec. 3.3", ge=0)
+    stribeck_velocity_m_s: float = _param(
+        0.2, "m/s", "Stribeck velocity v_s", "report sec. 3.3", gt=0)
+    stribeck_exponent: float = _param(
+        2.0, "-", "Stribeck exponent", "report sec. 3.3", gt=0)
+    friction_reg_velocity_m_s: float = _param(
+        1.0e-3, "m/s", "regularisation velocity of sgn(v_T) near zero slip",
+        "report sec. 3.3", gt=0)
+    member_contact_stiffness_N_per_m: float = _param(
+        2.0e4, "N/m", "penalty stiffness between bar cylinders",
+        "report sec. 3.3", gt=0)
+    member_contact_damping_Ns_per_m: float = _param(
+        5.0, "N·s/m", "penalty damping between bar cylinders",
+        "report sec. 3.3", ge=0)
+
+    # ---------------------------------------------------------------- checks
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = f.metadata["rule"].check(f.name, getattr(self, f.name))
+            object.__setattr__(self, f.name, value)
+        for rule in CROSS_RULES:
+            if not rule.holds(self):
+                raise rule.error(self)
+
+    # --------------------------------------------------------------- derived
+    @property
+    def half_bar_length_m(self) -> float:
+        """Half-bar length ``l_l / 2`` [m]."""
+        return self.leg_length_m / 2.0
+
+    @property
+    def bar_mass_kg(self) -> float:
+        """Bar mass of one leg ``m_b = rho * pi * r**2 * l_l`` [kg] (both half-bars)."""
+        return self.bar_density_kg_m3 * math.pi * self.bar_radius_m ** 2 * self.leg_length_m
+
+    @property
+    def leg_mass_kg(self) -> float:
+        """Mass of one leg ``m_leg = m_b + m_attached`` [kg]."""
+        return self.bar_mass_kg + self.attached_mass_kg
+
+    def total_mass_kg(self, n_legs: int = 6) -> float:
+        """Robot mass ``n_legs * m_leg`` [kg]. Cables are massless (3.98 kg standard)."""
+        if isinstance(n_legs, bool) or not isinstance(n_legs, numbers.Integral) or n_legs < 1:
+            raise ParameterError(
+                f"n_legs = {n_legs!r} is not allowed: must be an integer >= 1", field="n_legs")
+        return int(n_legs) * self.leg_mass_kg
+
+    @property
+    def rest_angle_rad(self) -> float:
+        """``rest_angle_deg`` in radians."""
+        return math.radians(self.rest_angle_deg)
+
+    @property
+    def joint_max_rad(self) -> float:
+        """``joint_max_deg`` in radians (alpha_max of the barrier)."""
+        return math.radians(self.joint_max_deg)
+
+    @property
+    def joint_min_rad(self) -> float:
+        """``joint_min_deg`` in radians (alpha_min of the barrier)."""
+        return math.radians(self.joint_min_deg)
+
+    @property
+    def rest_end_distance_m(self) -> float:
+        """Distance between a leg's two end nodes at the rest angle [m].
+
+        ``d_r = 2 * (l_l/2) * sin(alpha_r/2) = l_l * sin(alpha_r/2)``
+        (two half-bars of length l_l/2 with interior angle alpha_r).
+        """
+        return self.leg_length_m * math.sin(self.rest_angle_rad / 2.0)
+
+    @property
+    def cable_rest_length_eq24_m(self) -> float:
+        """Cable rest length from eq. 2.4 [m]. This reading is the one used.
+
+        ``l_c = (sqrt(6)/4) * l_l * sin(alpha_r/2) * (1 - delta)``
+
+        In eq. 2.4 the length is the end-node distance of a leg at its rest
+        angle, ``l_l * sin(alpha_r/2)`` (:attr:`rest_end_distance_m`), not the
+        stretched leg length ``l_l``. With the ``optimal`` preset (l_l = 0.30 m,
+        alpha_r = 160 deg, delta = 0.26) this gives 0.13388 m = 13.39 cm, which
+        is the value in table 2.2. The literal reading
+        ``(sqrt(6)/4) * l_l * (1 - delta)`` (:attr:`cable_rest_length_literal_m`)
+        gives 0.1359 m instead, which does not match the table.
+        """
+        return math.sqrt(6.0) / 4.0 * self.rest_end_distance_m * (1.0 - self.cable_prestrain)
+
+    @property
+    def cable_rest_length_literal_m(self) -> float:
+        """The literal reading of eq. 2.4, ``(sqrt(6)/4) * l_l * (1 - delta)`` [m].
+
+        This is for comparison only and is NOT used (see
+        :attr:`cable_rest_length_eq24_m`).
+        """
+        return math.sqrt(6.0) / 4.0 * self.leg_length_m * (1.0 - self.cable_prestrain)
+
+    @property
+    def cable_rest_length_effective_m(self) -> float:
+        """The cable rest length the model uses [m].
+
+        This is ``cable_rest_length_m`` if it is set, otherwise
+        :attr:`cable_rest_length_eq24_m`.
+        """
+        if self.cable_rest_length_m is not None:
+            return self.cable_rest_length_m
+        return self.cable_rest_length_eq24_m
+
+    # ------------------------------------------------------------ functional
+    def replace(self, **changes: Any) -> "Params":
+        """Return a copy with ``changes`` applied, validated again.
+
+        An unknown name raises :class:`ParameterError` that names it and lists
+        the allowed names.
+        """
+        _reject_unknown(changes, "Params.replace()")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """All fields as a plain ``{name: value}`` dict (in field order)."""
+        return {name: getattr(self, name) for name in FIELD_RULES}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], *, base: "Params | None" = None) -> "Params":
+        """Build validated Params from a mapping of field names.
+
+        Missing keys take their values from ``base`` (default: the standard
+        preset). Unknown keys raise :class:`ParameterError` that names them.
+        A wrong type or range raises one that names the field.
+        """
+        if not isinstance(d, Mapping):
+            raise ParameterError(
+                f"Params.from_dict() expects a mapping, got {type(d).__name__}")
+        _reject_unknown(d, "Params.from_dict()")
+        values = (base if base is not None else cls()).to_dict()
+        values.update(d)
+        return cls(**values)
+
+    def summary(self) -> dict[str, Any]:
+        """Main values plus derived quantities, ready for printing."""
+        return {
+            "leg_length_m": self.leg_length_m,
+            "half_bar_length_m": self.half_bar_length_m,
+            "bar_radius_m": self.bar_radius_m,
+            "bar_mass_kg": self.bar_mass_kg,
+            "attached_mass_kg": self.attached_mass_kg,
+            "attached_mass_placement": self.attached_mass_placement,
+            "leg_mass_kg": self.leg_mass_kg,
+            "total_mass_kg": self.total_mass_kg(),
+            "joint_stiffness_Nm_per_rad": self.joint_stiffness_Nm_per_rad,
+            "cable_stiffness_N_per_m": self.cable_stiffness_N_per_m,
+            "rest_angle_deg": self.rest_angle_deg,
+            "rest_end_distance_m": self.rest_end_distance_m,
+            "cable_prestrain": self.cable_prestrain,
+            "cable_rest_length_eq24_m": self.cable_rest_length_eq24_m,
+            "cable_rest_length_effective_m": self.cable_rest_length_effective_m,
+            "cable_rest_length_source": ("cable_rest_length_m (override)"
+                                         if self.cable_rest_length_m is not None
+                                         else "eq. 2.4"),
+            "joint_limits_deg": (self.joint_min_deg, self.joint_max_deg),
+            "motor_torque_Nm": self.motor_torque_Nm,
+            "motor_torque_limit_Nm": self.motor_torque_limit_Nm,
+            "gravity_m_s2": self.gravity_m_s2,
+            "friction_mu_s": self.friction_mu_s,
+            "friction_mu_k": self.friction_mu_k,
+        }
+
+
+#: Per-field rules ``{field name: Rule}``, in field order. This is the single
+#: source of validation, docs and messages.
+FIELD_RULES: Mapping[str, Rule] = MappingProxyType(
+    {f.name: f.metadata["rule"] for f in dataclasses.fields(Params)}
+)
+
+#: Cross-field rules, checked after the per-field rules.
+CROSS_RULES: tuple[CrossRule, ...] = (
+    CrossRule("joint_min_deg", "<", "joint_max_deg", lambda p: p.joint_max_deg, "deg"),
+    CrossRule("friction_mu_k", "<=", "friction_mu_s", lambda p: p.friction_mu_s, "-"),
+    CrossRule("motor_torque_Nm", "<=", "motor_torque_limit_Nm",
+              lambda p: p.motor_torque_limit_Nm, "N·m"),
+    CrossRule("attached_mass_offset_m", "<", "half_bar_length_m",
+              lambda p: p.half_bar_length_m, "m"),
+    CrossRule("bar_radius_m", "<", "leg_length_m/4", lambda p: p.leg_length_m / 4.0, "m"),
+)
+
+
+def _build_class_doc() -> str:
+    lines = [
+        "Validated, immutable robot parameters in SI units (angles in degrees).",
+        "",
+        "The defaults are the report's table 2.1 \"standard\" preset. Construction",
+        "and :meth:`replace` check every rule in :data:`FIELD_RULES` and",
+        ":data:`CROSS_RULES` and raise :class:`ParameterError` on a violation.",
+        "Ints are accepted and stored as floats.",
+        "",
+        "Attributes (name: allowed range -- meaning [reference]):",
+    ]
+    defaults = {f.name: f.default for f in dataclasses.fields(Params)}
+    for name, rule in FIELD_RULES.items():
+        ref = f" [{rule.ref}]" if rule.ref else ""
+        allowed = rule.describe().removeprefix("must be ")
+        lines.append(f"    {name} = {defaults[name]!r}: {allowed} -- {rule.doc}{ref}")
+    lines.append("")
+    lines.append("Cross-field rules:")
+    for r in CROSS_RULES:
+        lines.append(f"    {r.name} {r.op} {r.bound_desc}")
+    return "\n".join(lines)
+
+
+Params.__doc__ = _build_class_doc()
+
+
+def _reject_unknown(keys: Any, where: str) -> None:
+    unknown = [k for k in keys if k not in FIELD_RULES]
+    if unknown:
+        names = ", ".join(repr(k) for k in unknown)
+        raise ParameterError(
+            f"{where}: unknown parameter name(s) {names}; allowed names: "
+            + ", ".join(FIELD_RULES),
+            field=str(unknown[0]) if len(unknown) == 1 else None,
+        )
+
+
+# --------------------------------------------------------------------------
+# Presets
+# --------------------------------------------------------------------------
+
+#: Named parameter sets: ``standard`` = table 2.1, ``optimal`` = table 2.2.
+PRESETS: Mapping[str, Params] = MappingProxyType({
+    "standard": Params(),
+    "optimal": Params(
+        joint_stiffness_Nm_per_rad=35.0,
+        cable_stiffness_N_per_m=1200.0,
+        cable_prestrain=0.26,
+    ),
+})
+
+
+def preset(name: str) -> Params:
+    """Return the preset ``name``. Unknown names raise :class:`ParameterError`."""
+    try:
+        return PRESETS[name]
+    except (KeyError, TypeError):
+        raise ParameterError(
+            f"unknown preset {name!r}; allowed presets: " + ", ".join(PRESETS)
+        ) from None
+
+
+# --------------------------------------------------------------------------
+# Damping helpers
+# --------------------------------------------------------------------------
+
+
+def _check_real(name: str, value: Any, *, positive: bool) -> float:
+    rule = Rule("", "", gt=0.0) if positive else Rule("", "", ge=0.0)
+    return rule.check(name, value)
+
+
+def reduced_mass(m1: float, m2: float) -> float:
+    """Reduced mass ``m1*m2/(m1+m2)`` [kg] of two bodies (m1, m2 > 0)."""
+    a = _check_real("m1", m1, positive=True)
+    b = _check_real("m2", m2, positive=True)
+    return a * b / (a + b)
+
+
+def damping_from_ratio(zeta: float, stiffness: float, effective_inertia: float) -> float:
+    """Physical damping coefficient from a dimensionless ratio (report sec. 3.2.5).
+
+    ``c = zeta * 2 * sqrt(stiffness * effective_inertia)``
+
+    * cable: stiffness = k [N/m] and effective_inertia = m_eff [kg], the reduced
+      mass of the two end nodes (:func:`reduced_mass`). The result is in N·s/m.
+    * joint: stiffness = kappa [N·m/rad] and effective_inertia = I_eff [kg·m^2].
+      The result is in N·m·s/rad.
+
+    ``zeta`` must be >= 0 and the other two > 0. All three must be finite real
+    numbers, otherwise :class:`ParameterError` is raised.
+    """
+    z = _check_real("zeta", zeta, positive=False)
+    k = _check_real("stiffness", stiffness, positive=True)
+    m = _check_real("effective_inertia", effective_inertia, positive=True)
+    return z * 2.0 * math.sqrt(k * m)
+
+
+# --------------------------------------------------------------------------
+# TOML
+# --------------------------------------------------------------------------
+
+
+def _toml_str(s: str) -> str:
+    out = ['"']
+    for ch in s:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    out.append('"')
+    return "".join(out)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, str):
+        return _toml_str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):  # cannot happen for validated Params
+            raise ParameterError(f"cannot write non-finite float {v!r} to TOML")
+        return repr(v)  # shortest round-trip repr, valid TOML float syntax
+    raise ParameterError(f"cannot write {type(v).__name__} value {v!r} to TOML")
+
+
+def dumps_toml(params: Params) -> str:
+    """Write ``params`` as flat TOML text. ``None`` fields are left out."""
+    if not isinstance(params, Params):
+        raise ParameterError(f"dumps_toml() expects Params, got {type(params).__name__}")
+    lines = ["# el_tensegrity parameters (SI units, angles in degrees)"]
+    for name, rule in FIELD_RULES.items():
+        value = getattr(params, name)
+        if value is None:
+            lines.append(f"# {name} not set (None)")
+            continue
+        unit = f"  # {rule.unit}" if rule.unit and rule.unit != "-" else ""
+        lines.append(f"{name} = {_toml_value(value)}{unit}")
+    return "\n".join(lines) + "\n"
+
+
+def loads_toml(text: str, source: str = "<string>") -> Params:
+    """Parse TOML text into Params (see :func:`load_toml`)."""
+    try:
+        data = _toml.loads(text)
+    except _toml.TOMLDecodeError as exc:
+        raise ParameterError(f"{source}: invalid TOML: {exc}") from exc
+    base_name = data.pop("preset", "standard")
+    if not isinstance(base_name, str):
+        raise ParameterError(
+            f"{source}: preset = {base_name!r} is not allowed: must be a preset name "
+            "string, one of " + ", ".join(PRESETS), field="preset")
+    try:
+        base = preset(base_name)
+        _reject_unknown(data, source)
+        return Params.from_dict(data, base=base)
+    except ParameterError as exc:
+        msg = str(exc)
+        if not msg.startswith(source):
+            msg = f"{source}: {msg}"
+        raise ParameterError(msg, field=exc.field) from exc
+
+
+def load_toml(path: str | os.PathLike[str]) -> Params:
+    """Load Params from a flat TOML file.
+
+    Top-level keys are field names. An optional ``preset = "<name>"`` key picks
+    the base values, and the other keys override them (default base:
+    ``standard``). Unknown keys, invalid values and TOML syntax errors raise
+    :class:`ParameterError`, and the message names the file. A missing file
+    raises the usual ``OSError``.
+    """
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{os.fspath(path)}: invalid TOML: not UTF-8 ({exc})") from exc
+    return loads_toml(text, source=os.fspath(path))
+
+
+def save_toml(params: Params, path: str | os.PathLike[str]) -> None:
+    """Write ``params`` to ``path`` atomically so that ``load_toml`` returns it exactly.
+
+    The text goes to a temp file in the same directory. That file is flushed,
+    fsync'ed and moved over ``path`` with :func:`os.replace`, so readers see the
+    old file or the new one, never half of one. The temp file is removed if
+    anything fails. An existing file keeps its permission bits (new files get
+    0o644).
+    """
+    text = dumps_toml(params)
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    try:
+        mode = os.stat(path).st_mode & 0o7777
+    except FileNotFoundError:
+        mode = 0o644
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(path) + ".",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    try:  # make the rename durable (best effort; not possible on every platform)
+        dfd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dfd)
+    except OSError:
+        pass
+    finally:
+        os.close(dfd)
