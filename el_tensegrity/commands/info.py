@@ -1,0 +1,71 @@
+"""``el-tensegrity info``: model summary and a passive energy-conservation check."""
+
+from __future__ import annotations
+
+import json
+
+from ._common import add_params_arguments, load_params, write_json_atomic
+
+NAME = "info"
+HELP = "print the model summary (nodes, members, masses, lengths, state size) and a 1 s passive energy check"
+
+
+def add_arguments(ap) -> None:
+    add_params_arguments(ap)
+    ap.add_argument("--duration", type=float, default=1.0, help="energy-check duration, s (default 1)")
+    ap.add_argument("--json", metavar="PATH", help="also write the summary as JSON")
+
+
+def summary(params, fidelity: str = "jointed", duration: float = 1.0) -> dict:
+    from ..integrate import energy_check
+    from ..model import build_model
+    from ..topology import icosahedron
+
+    topo = icosahedron()
+    model = build_model(topo, fidelity)
+    pv = model.parameters(params)
+    check = energy_check(model, pv, duration=duration)
+    out = {
+        "fidelity": fidelity,
+        "topology": topo.summary(),
+        "n_model_nodes": model.n_nodes,
+        "n_coordinates": model.nq,
+        "n_states": model.nx,
+        "n_constraints": model.n_constraints,
+        "n_parameters": model.layout.size,
+        "total_mass_kg": params.total_mass_kg(topo.n_legs),
+        "leg_mass_kg": params.leg_mass_kg,
+        "bar_mass_kg": params.bar_mass_kg,
+        "half_bar_length_m": params.half_bar_length_m,
+        "rest_end_distance_m": params.rest_end_distance_m,
+        "cable_rest_length_m": params.cable_rest_length_effective_m,
+        "ode_instructions": model["ode"].n_instructions(),
+        "energy_drift_rel": check["energy_drift_rel"],
+        "energy_check": check,
+        "params": params.to_dict(),
+    }
+    return out
+
+
+def run(args) -> int:
+    params = load_params(args)
+    if args.duration <= 0:
+        raise ValueError(f"--duration = {args.duration} is not allowed: must be > 0 s")
+    s = summary(params, args.fidelity, args.duration)
+    t = s["topology"]
+    print(f"el_tensegrity model: {t['name']} ({s['fidelity']} legs)")
+    print(f"  nodes {t['n_nodes']} end + {s['n_model_nodes'] - t['n_nodes']} joint; legs {t['n_legs']}, "
+          f"cables {t['n_cables']}, parallel pairs {t['parallel_pairs']}")
+    print(f"  faces: {t['n_closed_faces']} closed, {t['n_open_faces']} open")
+    print(f"  state size {s['n_states']} (q {s['n_coordinates']}, v {s['n_coordinates']}), "
+          f"{s['n_constraints']} rigid-rod constraints, {s['n_parameters']} runtime parameters")
+    print(f"  mass: bar {s['bar_mass_kg']:.4f} kg, leg {s['leg_mass_kg']:.4f} kg, total {s['total_mass_kg']:.3f} kg")
+    print(f"  lengths: half-bar {s['half_bar_length_m']:.4f} m, rest end distance {s['rest_end_distance_m']:.4f} m,"
+          f" cable rest length {s['cable_rest_length_m']:.5f} m (eq 2.4)")
+    c = s["energy_check"]
+    print(f"  passive energy check over {c['duration_s']} s: relative drift {c['energy_drift_rel']:.2e}, "
+          f"max constraint error {c['constraint_error_max_m']:.2e} m ({c['n_steps']} steps, {c['wall_time_s']:.2f} s)")
+    if args.json:
+        write_json_atomic(args.json, s)
+        print(f"  wrote {args.json}")
+    return 0
