@@ -40,7 +40,7 @@ _METHODS = {
     # Adams–Moulton with functional iteration: high order, the right tool for non-stiff, conservative runs
     "adams": ("cvodes", {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}),
     "bdf": ("cvodes", {}),
-    "idas": ("idas", {"calc_ic": False}),
+    "idas": ("idas", {}),
 }
 
 
@@ -88,7 +88,7 @@ def energy_check(model, pvec, duration: float = 1.0, *, seed: int = 0, speed: fl
     """
     lay = model.layout
     vals = lay.unpack(pvec)
-    for k in ("cable_damping", "joint_damping", "roll_damping", "ground_damping"):
+    for k in ("cable_damping", "joint_damping", "roll_damping", "ground_damping", "member_contact_damping"):
         vals[k] = np.zeros_like(vals[k])
     pv = lay.pack(vals)
     q0 = model.reference_configuration(pv)

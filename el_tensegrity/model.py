@@ -25,11 +25,21 @@ Lagrangian
   - roll spring (``jointed`` only): ``½ k_φ φ²`` with φ the rotation of the bend plane about the leg's
     end-to-end axis, measured from the outward direction in the pair plane (away from the parallel
     partner's midpoint; away from the centroid of all end nodes for legs without a partner);
-  - ground elastic energy (with ``ground=True``): ``k_g δ^{n+1}/(n+1)``, δ = max(−z, 0) per contact node.
+  - ground elastic energy (with ``ground=True``): ``k_g δ^{n+1}/(n+1)``, δ = max(−z, 0) per contact node;
+  - member contact (with ``member_contact=True``, default = ``ground``): ``½ k_m [2r − d]₊²`` for every pair
+    of solid segments (half-bars, bars) sharing no node, d the closest-point distance
+    (:mod:`el_tensegrity.contact`).
 
 Non-conservative generalised forces: the Rayleigh dissipation ``D = ½ Σ c_s H(d − l₀) ḋ² + ½ Σ c_t α̇²
 + ½ Σ c_φ φ̇²`` (eq 3.1, 3.2) gives ``Q_D = −∂D/∂q̇``; motors by virtual work ``Q_u = −Σ u_k ∇α_k``;
-Hunt–Crossley damping and regularised Coulomb–Stribeck friction (eq 3.3–3.6) on the ground.
+Hunt–Crossley damping and regularised Coulomb–Stribeck friction (eq 3.3–3.6) on the ground:
+``F_n = max(k_g δⁿ (1 + c_g δ̇), 0)`` (its elastic part ``k_g δⁿ`` comes from ``V_ground``, the rest is a
+force), friction ``F_t = −μ(|v_T|) F_n v_T / sqrt(|v_T|² + v_reg²)`` with
+``μ = μ_k + (μ_s − μ_k) exp(−(|v_T|/v_S)^δσ)`` on every contact node; member-contact damping along the
+contact normal, ``c_eff = c_m min(δ_m/(0.1 r), 1)``, total member normal force clamped at zero.
+``m["dissipation"]`` returns the power (W) of every mechanism in :data:`DISSIPATION_TERMS`;
+``m["ode_power"]`` returns ``ẋ`` together with those powers and the motor powers (for the power-balance
+quadratures of :mod:`el_tensegrity.simulation`).
 
 Rigid members (half-bars of ``jointed`` legs, bars) are holonomic constraints
 ``g = (|n_j − n_i|² − l²)/(2l) = 0`` (≈ length error in m).  The equations of motion
@@ -52,13 +62,15 @@ import casadi as ca
 import numpy as np
 
 from . import symbolic as sym
+from .contact import MEMBER_DAMPING_RAMP, member_pairs, member_segments, segment_distance
 from .layout import ParameterLayout, make_layout, parameter_vector
 from .topology import Topology, icosahedron
 
 __all__ = ["Model", "build_model", "ENERGY_TERMS", "DISSIPATION_TERMS"]
 
-ENERGY_TERMS = ("kinetic", "gravity", "cable", "torsion", "barrier", "roll", "ground")
-DISSIPATION_TERMS = ("cable_damping", "joint_damping", "roll_damping", "ground_damping", "friction")
+ENERGY_TERMS = ("kinetic", "gravity", "cable", "torsion", "barrier", "roll", "ground", "member_contact")
+DISSIPATION_TERMS = ("cable_damping", "joint_damping", "roll_damping", "ground_damping", "friction",
+                     "member_damping")
 
 Fidelity = Literal["jointed", "lumped"]
 
@@ -80,11 +92,13 @@ class Model:
     ``functions`` (dict of named ``casadi.Function``), ``nq``, ``nx``, ``n_constraints``.
     """
 
-    def __init__(self, topology: Topology, fidelity: Fidelity, cable_law: str, ground: bool):
+    def __init__(self, topology: Topology, fidelity: Fidelity, cable_law: str, ground: bool,
+                 member_contact: bool = False):
         self.topology = topology
         self.fidelity = fidelity
         self.cable_law = cable_law
         self.ground = ground
+        self.member_contact = member_contact
         self.layout: ParameterLayout = make_layout(topology)
         self.n_end = topology.n_nodes
         self.n_joint = topology.n_legs if fidelity == "jointed" else 0
@@ -119,6 +133,7 @@ class Model:
         t = self.topology
         return {
             "fidelity": self.fidelity, "cable_law": self.cable_law, "ground": self.ground,
+            "member_contact": self.member_contact,
             "legs": t.legs, "bars": t.bars, "cables": t.cables, "pairs": t.pairs,
             "nodes": np.round(t.nodes, 12).tolist(),
         }
@@ -252,8 +267,35 @@ class Model:
         else:
             depth = ca.SX.zeros(self.n_nodes)
             V_ground = ca.SX(0)
+        # member–member contact (see :mod:`el_tensegrity.contact`)
+        segs = member_segments(t, self.fidelity)
+        self.member_segment_labels = [s_[0] for s_ in segs]
+        self.member_pairs = member_pairs(t, self.fidelity) if self.member_contact else []
+        self.member_pair_labels = [f"{segs[a][0]}-{segs[b][0]}" for a, b in self.member_pairs]
+
+        def seg_end(e):
+            return joint_pos[e[1]] if isinstance(e, tuple) else X[e]
+
+        r_bar = P("bar_radius")
+        k_m = P("member_contact_stiffness")
+        member_geo = []  # per pair: (ends, weights, unit normal P←Q, distance)
+        if self.member_pairs:
+            dl = []
+            for a, b in self.member_pairs:
+                ends = (segs[a][1], segs[a][2], segs[b][1], segs[b][2])
+                P0, P1, Q0, Q1 = (seg_end(e) for e in ends)
+                d_ab, s_ab, t_ab = segment_distance(P0, P1, Q0, Q1)
+                diff = (P0 + s_ab * (P1 - P0)) - (Q0 + t_ab * (Q1 - Q0))
+                member_geo.append((ends, (1 - s_ab, s_ab, -(1 - t_ab), -t_ab), diff / d_ab))
+                dl.append(d_ab)
+            d_m = ca.vertcat(*dl)
+            pen_m = ca.fmax(2 * r_bar - d_m, 0)
+            V_member = 0.5 * k_m * ca.sumsqr(pen_m)
+        else:
+            d_m = pen_m = ca.SX(0, 1)
+            V_member = ca.SX(0)
         V_terms = {"gravity": V_gravity, "cable": V_cable, "torsion": V_torsion, "barrier": V_barrier,
-                   "roll": V_roll, "ground": V_ground}
+                   "roll": V_roll, "ground": V_ground, "member_contact": V_member}
         V = sum(V_terms.values())
         self.V = V
 
@@ -287,9 +329,50 @@ class Model:
                 Q_fr[3 * i + 1] = -mu * fn * vy / reg
         Q_terms["ground_damping"] = Q_gd
         Q_terms["friction"] = Q_fr
+        # member contact.  The forces are applied at the closest points (weights 1−s, s, −(1−t), −t on the
+        # segment ends along the unit normal): by the envelope theorem this *is* −∂V_member/∂q (s, t are
+        # minimisers or locally constant at a clamp), without differentiating through the clamped solve —
+        # ~8× fewer instructions than AD of V_member.  Damping: c_eff = c_m min(δ/(0.1 r), 1), total normal
+        # force clamped at 0 (no adhesion); the damped part is the force "member_damping".
+        Q_mel = ca.SX.zeros(self.nq)
+        Q_mdamp = ca.SX.zeros(self.nq)
+        if self.member_pairs:
+            if self.fidelity == "lumped":
+                jvel = [ca.jtimes(jp, q, v) for jp in joint_pos]
+            else:
+                jvel = [self.node(self.joint_node_index(k), v) for k in range(self.n_joint)]
+
+            def end_vel(e):
+                return jvel[e[1]] if isinstance(e, tuple) else self.node(e, v)
+
+            f_el_m = k_m * pen_m
+            fn_l = []
+            end_forces: dict = {}
+            for r_, (ends, wts, n_ab) in enumerate(member_geo):
+                rel_v = sum(w_ * end_vel(e) for w_, e in zip(wts, ends))  # ḋ = n·(v_P − v_Q)
+                pen_dot = -ca.dot(n_ab, rel_v)
+                c_eff = P("member_contact_damping") * ca.fmin(pen_m[r_] / (MEMBER_DAMPING_RAMP * r_bar), 1)
+                fn_r = ca.fmax(f_el_m[r_] + c_eff * pen_dot, 0)
+                fn_l.append(fn_r)
+                for w_, e in zip(wts, ends):
+                    fe, fd_ = end_forces.get(e, (0, 0))
+                    end_forces[e] = (fe + w_ * f_el_m[r_] * n_ab, fd_ + w_ * (fn_r - f_el_m[r_]) * n_ab)
+            fn_m = ca.vertcat(*fn_l)
+            for e, (fe, fd_) in end_forces.items():
+                if isinstance(e, tuple) and self.fidelity == "lumped":
+                    Q_mel += ca.jtimes(joint_pos[e[1]], q, fe, True)
+                    Q_mdamp += ca.jtimes(joint_pos[e[1]], q, fd_, True)
+                else:
+                    n_idx = self.joint_node_index(e[1]) if isinstance(e, tuple) else e
+                    for c_ in range(3):
+                        Q_mel[3 * n_idx + c_] += fe[c_]
+                        Q_mdamp[3 * n_idx + c_] += fd_[c_]
+        else:
+            fn_m = ca.SX(0, 1)
+        Q_terms["member_damping"] = Q_mdamp
         self.Q_terms, self.D_terms, self.Q_motor = Q_terms, D_terms, Q_motor
 
-        f = -ca.gradient(V, q) + sum(Q_terms.values()) + Q_motor
+        f = -ca.gradient(V - V_member, q) + Q_mel + sum(Q_terms.values()) + Q_motor
         self.f = f
 
         # ---------------------------------------------------------- constrained accelerations, block by block
@@ -307,7 +390,9 @@ class Model:
                 Jv = ca.mtimes(Jb, vb)
                 Jdot_v = ca.jtimes(Jv, qb, vb)
                 rhs = -Jdot_v - 2 * beta * Jv - beta ** 2 * gb - ca.mtimes(Jb, ca.mtimes(Minv, fb))
-                A = ca.mtimes(Jb, ca.mtimes(Minv, Jb.T))
+                # J M⁻¹ Jᵀ plus a 1e-12 kg⁻¹ Tikhonov term: it keeps λ finite at the (unphysical) states where a
+                # rigid member has zero length and J loses rank; relative effect ~1e-13 on the manifold
+                A = ca.mtimes(Jb, ca.mtimes(Minv, Jb.T)) + 1e-12 * ca.SX.eye(Jb.shape[0])
                 lam = ca.solve(A, rhs) if A.shape[0] > 1 else rhs / A
                 ab = ca.mtimes(Minv, fb + ca.mtimes(Jb.T, lam))
                 lam_all.append(lam)
@@ -360,12 +445,16 @@ class Model:
                     Lin += mij * self.node(ic, v)
                     Ang += mij * ca.cross(self.node(ia), self.node(ic, v))
         F["momentum"] = ca.Function("momentum", [q, v, p], [Lin, Ang], [qs, vs, ps], ["linear", "angular"])
-        D_powers = [2 * D_terms[k] for k in ("cable_damping", "joint_damping", "roll_damping")]
-        D_powers += [-ca.dot(Q_terms[k], v) for k in ("ground_damping", "friction")]
-        F["dissipation"] = ca.Function("dissipation", [q, v, p], D_powers, [qs, vs, ps], list(DISSIPATION_TERMS))
         motor_power = -u * alpha_dot if self.nu else ca.SX(0, 1)
+        D_powers = [2 * D_terms[k] for k in ("cable_damping", "joint_damping", "roll_damping")]
+        D_powers += [-ca.dot(Q_terms[k], v) for k in ("ground_damping", "friction", "member_damping")]
+        F["dissipation"] = ca.Function("dissipation", [q, v, p], D_powers, [qs, vs, ps], list(DISSIPATION_TERMS))
         F["motor_power"] = ca.Function("motor_power", [q, v, u, p], [motor_power], [qs, vs, us, ps], ["power"])
         F["contact"] = ca.Function("contact", [q, v, p], [F_normal, depth], [qs, vs, ps], ["normal_force", "depth"])
+        F["member_contact"] = ca.Function("member_contact", [q, v, p], [d_m, fn_m], [qs, vs, ps],
+                                          ["distance", "normal_force"])
+        F["ode_power"] = ca.Function("ode_power", [x, u, p], [ca.vertcat(v, a_expr), ca.vertcat(*D_powers, motor_power)],
+                                     ["x", "u", "p"], ["xdot", "power"])
         self.functions = F
 
     # ------------------------------------------------------------------ numeric conveniences
@@ -396,6 +485,11 @@ class Model:
             ref = cen if prt is None else 0.5 * (X_end[t.legs[prt][0]] + X_end[t.legs[prt][1]])
             uo = mid - ref
             uo -= (uo @ e) * e
+            if np.linalg.norm(uo) < 1e-9 * max(1.0, np.linalg.norm(b - a)):
+                # no outward direction (a lone leg): bend in the plane of the leg and the vertical,
+                # or of the leg and x if the leg is vertical
+                helper = np.array([0.0, 0.0, 1.0]) if abs(e[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+                uo = np.cross(np.cross(e, helper), e)
             uo /= np.linalg.norm(uo)
             lh = vals["half_bar_length"][k]
             d = np.linalg.norm(b - a)
@@ -455,7 +549,7 @@ class Model:
 
 
 def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed", *,
-                cable_law: str = "exact", ground: bool = False) -> Model:
+                cable_law: str = "exact", ground: bool = False, member_contact: bool | None = None) -> Model:
     """Build the symbolic model.
 
     Parameters
@@ -465,6 +559,9 @@ def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed"
         only, joint angle from the end-node distance, report chapters 2, 3, 5).
     cable_law : ``"exact"`` (tension-only switch) or ``"smooth"`` (softplus of width ``cable_smoothing``).
     ground : include the ground plane z = 0 (Hunt–Crossley normal force, Coulomb–Stribeck friction).
+    member_contact : include the member–member contact penalty between every pair of solid segments that
+        share no node (:mod:`el_tensegrity.contact`).  Default: the value of ``ground`` (contact models are
+        the simulation models; the free-space models used for model-level checks stay small).
     """
     if topology is None:
         topology = icosahedron()
@@ -474,4 +571,6 @@ def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed"
         raise ValueError(f"fidelity = {fidelity!r} is not allowed: choose 'jointed' or 'lumped'")
     if cable_law not in ("exact", "smooth"):
         raise ValueError(f"cable_law = {cable_law!r} is not allowed: choose 'exact' or 'smooth'")
-    return Model(topology, fidelity, cable_law, bool(ground))
+    if member_contact is None:
+        member_contact = bool(ground)
+    return Model(topology, fidelity, cable_law, bool(ground), bool(member_contact))
