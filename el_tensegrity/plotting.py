@@ -1,0 +1,72 @@
+"""Matplotlib views of a configuration (the numerical modules never import this one)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["plot_structure", "save_figure_atomic"]
+
+
+def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | None = None, ground: bool = False):
+    """3-D view: half-bars (or legs), joints, cables (taut solid blue, slack dashed grey), node labels.
+
+    Labels are the report's 1-based node numbers; joints are labelled ``j1`` … by leg.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig = plt.figure(figsize=(6.4, 6.0))
+        ax = fig.add_subplot(projection="3d")
+    q = np.asarray(q, float).ravel()
+    X = q.reshape(-1, 3)
+    t = model.topology
+    J = model["joint_positions"](q, pvec).full() if t.n_legs else np.zeros((0, 3))
+    lengths, _, taut = (a.full().ravel() for a in model["cables"](q, np.zeros_like(q), pvec))
+    for k, (i, j) in enumerate(t.cables):
+        style = dict(color="tab:blue", lw=1.0) if taut[k] > 0.5 else dict(color="0.6", lw=0.8, ls="--")
+        ax.plot(*np.c_[X[i], X[j]], **style)
+    colors = ["tab:red", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"]
+    for k, (i, j) in enumerate(t.legs):
+        c = colors[k % len(colors)]
+        ax.plot(*np.c_[X[i], J[k], X[j]], color=c, lw=3.0, solid_capstyle="round")
+        ax.scatter(*J[k], color=c, s=25, marker="o")
+        if labels:
+            ax.text(*J[k], f" j{k + 1}", color=c, fontsize=8)
+    for k, (i, j) in enumerate(t.bars):
+        ax.plot(*np.c_[X[i], X[j]], color="k", lw=3.0)
+    ax.scatter(*X[:model.n_end].T, color="k", s=18)
+    if labels:
+        for i in range(model.n_end):
+            ax.text(*X[i], f" {i + 1}", fontsize=10, weight="bold")
+    if ground:
+        lo, hi = X[:, :2].min(axis=0) - 0.05, X[:, :2].max(axis=0) + 0.05
+        gx, gy = np.meshgrid([lo[0], hi[0]], [lo[1], hi[1]])
+        ax.plot_surface(gx, gy, 0 * gx, color="0.85", alpha=0.4)
+    span = (X.max(axis=0) - X.min(axis=0)).max() / 2
+    mid = (X.max(axis=0) + X.min(axis=0)) / 2
+    for setter, m in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), mid):
+        setter(m - span, m + span)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def save_figure_atomic(fig, path, dpi: int = 130) -> None:
+    """``fig.savefig`` to a temporary file in the target folder, then rename: no half-written PNGs."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
