@@ -1,0 +1,67 @@
+"""The CLI's main job for issue 2 (`info`), its JSON, its errors; README and CI stay in step."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from el_tensegrity.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_info_json(tmp_path, capsys):
+    out = tmp_path / "sub" / "info.json"
+    assert main(["info", "--duration", "0.1", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["total_mass_kg"] == pytest.approx(3.98, abs=0.005)
+    assert data["cable_rest_length_m"] == pytest.approx(0.1339, abs=5e-5)
+    assert data["n_states"] == 108
+    assert 0 <= data["energy_drift_rel"] < 1e-8
+    assert "passive energy check" in capsys.readouterr().out
+    assert not [p for p in out.parent.iterdir() if p.name != "info.json"]  # no temp files left
+
+
+def test_info_lumped_standard(tmp_path):
+    out = tmp_path / "info.json"
+    assert main(["info", "--preset", "standard", "--fidelity", "lumped", "--duration", "0.1",
+                 "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["n_states"] == 72 and data["params"]["cable_stiffness_N_per_m"] == 2500.0
+
+
+def test_info_params_file(tmp_path):
+    from el_tensegrity import preset, save_toml
+
+    f = tmp_path / "robot.toml"
+    save_toml(preset("optimal").replace(attached_mass_kg=0.5), f)
+    out = tmp_path / "info.json"
+    assert main(["info", "--params", str(f), "--duration", "0.05", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["leg_mass_kg"] == pytest.approx(0.5 + 0.04477, abs=1e-4)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["info", "--preset", "huge"], "huge"),
+    (["info", "--duration", "-1"], "--duration = -1.0"),
+])
+def test_info_bad_input(argv, message, capsys):
+    assert main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_info_bad_params_file(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text("cable_stiffness_N_per_m = -5.0\n")
+    assert main(["info", "--params", str(f)]) == 2
+    assert "cable_stiffness_N_per_m" in capsys.readouterr().err
+
+
+def test_readme_commands_match_ci():
+    readme = (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    test_cmd = [ln for ln in ci.splitlines() if "pytest" in ln][-1].strip()
+    assert test_cmd in readme
+    blocks = re.findall(r"```bash\n(.*?)\n```", readme, re.S)
+    assert any("el-tensegrity" in b and "pip install ." in b for b in blocks[:2])
+    assert any("pytest" in b for b in blocks[:2])
