@@ -179,10 +179,17 @@ CHECKS = [check_eq_2_3_cable_length, check_eq_2_4_rest_length, check_eq_2_6_law_
           check_eq_5_5_gravity_and_5_7_cables, check_eq_5_12_rigid_rod_kinetic_energy]
 
 
+def run_check(chk) -> dict:
+    """Run one check and normalise its verdict to True / False / None (plain Python bools)."""
+    r = chk()
+    r["agree"] = None if r["agree"] is None else bool(r["agree"])
+    return r
+
+
 def main() -> int:
     print(f"{'eq':>9}  {'result':<9} claim — note")
     for chk in CHECKS:
-        r = chk()
+        r = run_check(chk)
         verdict = {True: "agrees", False: "REPORT OFF", None: "UNEXPECTED"}[r["agree"]]
         print(f"{r['eq']:>9}  {verdict:<9} {r['claim']} — {r['note']} (ours {r['ours']:.6g}, report {r['report']:.6g})")
     return 0

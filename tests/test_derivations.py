@@ -16,7 +16,7 @@ REPORT_WRONG = {"2.8", "2.10"}
 
 @pytest.mark.parametrize("check", report_equations.CHECKS, ids=lambda c: c.__name__)
 def test_report_equation(check):
-    r = check()
+    r = report_equations.run_check(check)
     if r["eq"] in REPORT_WRONG:
         assert r["agree"] is False, r
         assert r["ours"] == pytest.approx(2.0, rel=1e-6)
