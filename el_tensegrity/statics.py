@@ -150,17 +150,21 @@ def jumping_angle(X, a: int, b: int, c: int, f: int) -> float:
     return math.degrees(math.atan2(np.linalg.norm(np.cross(n1, n2)), float(n1 @ n2)))
 
 
+def _cross2(u, v) -> float:
+    return float(u[0] * v[1] - u[1] * v[0])
+
+
 def _point_in_triangle(p, tri) -> tuple[bool, float]:
     """Is 2-D point ``p`` inside triangle ``tri`` (3, 2)?  Also the signed distance to the nearest edge
     (positive inside, m)."""
     tri = np.asarray(tri, float)
-    area2 = np.cross(tri[1] - tri[0], tri[2] - tri[0])
+    area2 = _cross2(tri[1] - tri[0], tri[2] - tri[0])
     s = 1.0 if area2 > 0 else -1.0
     d = []
     for i in range(3):
         e0, e1 = tri[i], tri[(i + 1) % 3]
         edge = e1 - e0
-        d.append(s * np.cross(edge, p - e0) / max(np.linalg.norm(edge), 1e-300))
+        d.append(s * _cross2(edge, p - e0) / max(np.linalg.norm(edge), 1e-300))
     dmin = float(min(d))
     return dmin >= 0, dmin
 
@@ -245,7 +249,8 @@ class Equilibrium:
             "n_slack": int(np.sum(self.cable_slack)), "energies_J": {k: float(v) for k, v in self.energies_J.items()},
             "reactions_N": {str(k): float(v) for k, v in self.reactions_N.items()},
             "grounded_nodes": list(self.grounded_nodes), "grounded_node_labels": [i + 1 for i in self.grounded_nodes],
-            "certificate": self.certificate, "solver": self.solver, "mass_kg": self.mass_kg,
+            "certificate": self.certificate, "mass_kg": self.mass_kg,
+            "solver": {k: v for k, v in self.solver.items() if k != "pv"},
             "node_positions_m": self.nodes.tolist(),
         }
 
@@ -430,8 +435,9 @@ class EquilibriumSolver:
             if t[0] != 0.0:
                 if self.pair is None:
                     raise StaticsError(f"torque = {float(t[0])} N·m on face {self.face} is not allowed: it is a "
-                                       f"closed face with no jumping pair; pass a per-leg vector of {nu} torques "
-                                       f"or use an open face: {self.model.topology.open_faces()}")
+                                       f"closed face with no jumping pair; use torque 0 (relaxed state only), a "
+                                       f"per-leg vector of {nu} torques, or an open face: "
+                                       f"{self.model.topology.open_faces()}")
                 out[list(self.pair)] = t[0]
             return out
         if t.size != nu:
@@ -490,9 +496,22 @@ class EquilibriumSolver:
         q_sol, lam, pol = self._polish(choice, q_sol, lam, pp, cval)
         ipopt_ok = st["success"] or fallback is not None
         eq = self._evaluate(q_sol, lam, pv, tau, choice, qref, ipopt_ok, pol)
-        eq.solver.update({"attempts": attempts, "fallback": fallback, "time_s": time.perf_counter() - t0,
-                          "iterations": int(sum(a[2] for a in attempts))})
+        eq.solver.update({"pv": pv.tolist(), "attempts": attempts, "fallback": fallback,
+                          "time_s": time.perf_counter() - t0, "iterations": int(sum(a[2] for a in attempts))})
         return eq
+
+    def stiffness_modes(self, eq: Equilibrium):
+        """Eigenvalues (N/m, ascending) and mode shapes (columns, unit vectors in q-space) of the Hessian of
+        the Lagrangian reduced to the tangent space of all constraints at ``eq`` (the certificate's matrix)."""
+        choice = "xy".index(eq.solver["choice_fixed_b"])
+        K = self._kkt[choice]
+        lam = np.asarray(eq.solver["multipliers"], float)
+        H, J, _, _ = (x.full() for x in K["HJ"](eq.q, lam, np.r_[eq.solver["pv"], eq.torque_Nm]))
+        _, sv, Vt = np.linalg.svd(J)
+        rank = int(np.sum(sv > 1e-10 * max(sv.max(), 1.0)))
+        Z = Vt[rank:].T
+        ev, W = np.linalg.eigh(0.5 * (Z.T @ H @ Z + (Z.T @ H @ Z).T))
+        return ev, Z @ W
 
     def _ipopt(self, choice, q0, pp, cval):
         S = self._solvers[choice]
@@ -685,7 +704,8 @@ class EquilibriumSolver:
             theta_deg=theta, cable_lengths_m=d, cable_rest_lengths_m=np.asarray(vals["cable_rest_length"]),
             cable_tensions_N=ten, cable_slack=taut < 0.5, energies_J=E, reactions_N=reactions,
             grounded_nodes=grounded, certificate=cert,
-            solver={"polish": pol, "choice_fixed_b": "xy"[choice]}, face=self.face, bc=self.bc,
+            solver={"polish": pol, "choice_fixed_b": "xy"[choice], "multipliers": lam.tolist(),
+                    "constraint_names": list(K["names"])}, face=self.face, bc=self.bc,
             fidelity=m.fidelity, mass_kg=mass, gravity_m_s2=grav)
 
 
@@ -742,7 +762,7 @@ def formfind(params, torque=None, *, fidelity="jointed", bc="support", face=DEFA
     compressed = S.solve(pv, tau, q0=relaxed.q if np.all(np.isfinite(relaxed.q)) else None,
                          torque_limit=params.motor_torque_limit_Nm)
     Er, Ec = relaxed.energies_J, compressed.energies_J
-    terms = {k: Ec[k] - Er[k] for k in ("torsion", "cable", "gravity", "barrier", "roll", "ground")}
+    terms = {k: Ec[k] - Er[k] for k in ENERGY_TERMS if k != "kinetic"}
     U = terms["torsion"] + terms["cable"]
     W = sum(terms.values())  # = −∫ τ dα along the quasi-static path
     theta = compressed.theta_deg

@@ -1,0 +1,93 @@
+"""``el-tensegrity formfind``: relaxed and compressed static equilibria, certificate and jump estimate."""
+
+from __future__ import annotations
+
+from ._common import add_params_arguments, load_params, write_json_atomic
+
+NAME = "formfind"
+HELP = ("static equilibrium standing on a face (relaxed and with the motor torque on the jumping pair): joint "
+        "angles, jumping angle, clearance, energies, certificate, U and h = U sin(theta)/(m g)")
+
+
+def parse_face(text):
+    """``"i,j,k"`` (0-based node indices) → tuple; errors name the option."""
+    try:
+        face = tuple(int(s) for s in str(text).split(","))
+    except ValueError:
+        raise ValueError(f"--face = {text!r} is not allowed: give three comma-separated 0-based node indices, "
+                         f"e.g. 0,2,5 (= report nodes 1,3,6)") from None
+    if len(face) != 3:
+        raise ValueError(f"--face = {text!r} is not allowed: give exactly three node indices, e.g. 0,2,5")
+    return face
+
+
+def add_arguments(ap) -> None:
+    add_params_arguments(ap)
+    ap.add_argument("--torque", type=float, default=None, metavar="N·m",
+                    help="motor torque on each leg of the jumping pair (> 0 closes the joint; default: the "
+                         "parameter set's motor_torque_Nm; 0 = relaxed state only)")
+    ap.add_argument("--face", default="0,2,5", metavar="i,j,k",
+                    help="rest face as 0-based node indices (report label − 1); default 0,2,5 = report nodes "
+                         "1,3,6, an open face (2-legged jumping mode on legs 1–7 and 6–12)")
+    ap.add_argument("--bc", default="support", choices=["support", "contact"],
+                    help="support: the report's boundary condition (face nodes held at z = 0); contact: the "
+                         "model's penalty ground (default support)")
+    ap.add_argument("--json", metavar="PATH", help="write the full result as JSON (atomically)")
+
+
+def run(args) -> int:
+    from ..statics import formfind
+
+    params = load_params(args)
+    face = parse_face(args.face)
+    if args.torque is not None and abs(args.torque) > params.motor_torque_limit_Nm:
+        raise ValueError(f"--torque = {args.torque:g} N·m is not allowed: |torque| must be <= "
+                         f"motor_torque_limit_Nm = {params.motor_torque_limit_Nm:g} N·m")
+    res = formfind(params, args.torque, fidelity=args.fidelity, bc=args.bc, face=face)
+    r, c = res.relaxed, res.compressed
+    print(f"form finding: {args.fidelity} legs, bc {args.bc}, face {face} (report nodes "
+          f"{[i + 1 for i in face]}), overall status: {res.status}")
+    for nm, s in (("relaxed", r), ("compressed", c)):
+        if s is None:
+            continue
+        ce = s.certificate
+        print(f"  {nm:10s} status {s.status}" + (f" ({s.message})" if s.message else ""))
+        print(f"    joint angles [deg] {', '.join(f'{a:.2f}' for a in s.joint_angles_deg)}")
+        th = "n/a (closed face)" if s.theta_deg is None else f"{s.theta_deg:.2f} deg"
+        print(f"    COM height {s.com_height_m:.4f} m, jumping angle {th}, joint clearance "
+              f"{s.joint_clearance_m * 1e3:.1f} mm, slack cables {int(s.cable_slack.sum())}")
+        print(f"    certificate: residual {ce['residual_N']:.1e} N, min eigenvalue of the reduced Hessian "
+              f"{ce['min_eigenvalue']:.4g} N/m ({'stable' if ce['stable'] else 'NOT stable'}), "
+              f"{'prestressed' if ce['prestressed'] else 'NOT prestressed'}")
+    if c is not None:
+        t = res.U_terms_J
+        print(f"  U = dE_torsion + dE_cable = {t['torsion']:.3f} + {t['cable']:.3f} = {res.U_J:.3f} J "
+              f"(motor work {res.motor_work_J:.3f} J, dE_gravity {t['gravity']:.3f} J)")
+        print(f"  h = U sin(theta) / (m g) = {res.h_estimate_m:.3f} m  (m = {c.mass_kg:.3f} kg)")
+    if args.json:
+        data = res.to_dict()
+        data["params"] = params.to_dict()
+        data["fidelity"], data["bc"], data["face"] = args.fidelity, args.bc, list(face)
+        write_json_atomic(args.json, _clean(data))
+        print(f"  wrote {args.json}")
+    return 0 if res.status == "converged" else 1
+
+
+def _clean(v):
+    import math
+
+    import numpy as np
+
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, (np.floating, float)):
+        return float(v) if math.isfinite(float(v)) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, np.ndarray):
+        return _clean(v.tolist())
+    return v
