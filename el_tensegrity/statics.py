@@ -66,8 +66,8 @@ below / on the ground), ``converged``.  Every check that fired is listed in ``fl
 
 from __future__ import annotations
 
-import functools
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -714,19 +714,35 @@ def pv_tau(pv, tau):
 
 
 # ---------------------------------------------------------------------------------------------- caching
-@functools.lru_cache(maxsize=16)
+_LOCAL = threading.local()  # CasADi Function/solver instances are not shared across threads
+
+
+def _cache() -> dict:
+    if not hasattr(_LOCAL, "solvers"):
+        _LOCAL.models, _LOCAL.solvers = {}, {}
+    return _LOCAL.__dict__
+
+
 def _cached_model(fidelity: str, cable_law: str, ground: bool) -> Model:
-    return build_model(icosahedron(), fidelity, cable_law=cable_law, ground=ground)
+    c = _cache()["models"]
+    key = (fidelity, cable_law, ground)
+    if key not in c:
+        c[key] = build_model(icosahedron(), fidelity, cable_law=cable_law, ground=ground)
+    return c[key]
 
 
-@functools.lru_cache(maxsize=32)
 def _cached_solver(fidelity: str, cable_law: str, bc: str, face: tuple) -> EquilibriumSolver:
-    return EquilibriumSolver(_cached_model(fidelity, cable_law, bc == "contact"), face, bc)
+    c = _cache()["solvers"]
+    key = (fidelity, cable_law, bc, face)
+    if key not in c:
+        c[key] = EquilibriumSolver(_cached_model(fidelity, cable_law, bc == "contact"), face, bc)
+    return c[key]
 
 
 def get_solver(fidelity: str = "jointed", bc: str = "support", face: Sequence[int] = DEFAULT_FACE,
                cable_law: str = "exact") -> EquilibriumSolver:
-    """Per-process cached solver for the icosahedron (the model and the NLP are built once per process)."""
+    """Cached solver for the icosahedron: the model and the NLP are built once per process and thread
+    (forked worker processes inherit what the parent built)."""
     if bc not in BCS:
         raise StaticsError(f"bc = {bc!r} is not allowed: choose 'support' or 'contact'")
     if fidelity not in ("jointed", "lumped"):

@@ -1,0 +1,61 @@
+"""Issue 3 figures: ms per static equilibrium after the build, and a 50-point κ sweep on 2 cores.
+
+Targets: ``equilibrium_ms`` ≤ 20 ms (one full solve from the reference configuration, incl. the KKT polish
+and the certificate); ``kappa_sweep_50_s`` ≤ 5 s (50 κ values × relaxed + compressed form finding, default
+2-process pool, wall time including the pool start and the one model build).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from run import median_time
+
+import el_tensegrity as et
+from el_tensegrity import statics as st
+from el_tensegrity.sweep import FormFindSpec, sweep
+
+
+def run(quick: bool) -> list[dict]:
+    figs = []
+    params = et.preset("optimal")
+    repeat = 3 if quick else 7
+    for fidelity in ("jointed", "lumped"):
+        t0 = time.perf_counter()
+        S = st.EquilibriumSolver(st._cached_model(fidelity, "exact", False), st.DEFAULT_FACE, "support")
+        t_build = time.perf_counter() - t0
+        pv = S.model.parameters(params)
+        relaxed = S.solve(pv)
+        n = 5 if quick else 20
+        t_rel = median_time(lambda: S.solve(pv), repeat=repeat, number=n)
+        t_comp = median_time(lambda: S.solve(pv, 50.0, q0=relaxed.q), repeat=repeat, number=n)
+        t_ff = median_time(lambda: st.formfind(params, fidelity=fidelity, solver=S), repeat=repeat, number=n // 2)
+        suffix = "" if fidelity == "jointed" else "_lumped"
+        figs += [
+            {"name": f"equilibrium_ms{suffix}", "value": t_rel * 1e3, "unit": "ms",
+             "baseline": 20.0, "ratio": t_rel * 1e3 / 20.0, "note": "relaxed state from the reference configuration; "
+             "baseline = target"},
+            {"name": f"equilibrium_compressed_ms{suffix}", "value": t_comp * 1e3, "unit": "ms",
+             "note": "50 N·m on the jumping pair, warm start from the relaxed state"},
+            {"name": f"formfind_ms{suffix}", "value": t_ff * 1e3, "unit": "ms", "note": "relaxed + compressed + U, h"},
+            {"name": f"solver_build_s{suffix}", "value": t_build, "unit": "s"},
+        ]
+    # 50-point κ sweep, default executor (2 processes), fresh solver cache in this process
+    st._cache()["solvers"].clear()
+    st._cache()["models"].clear()
+    reps = 1 if quick else 3
+    times = []
+    for _ in range(reps):
+        st._cache()["solvers"].clear()
+        st._cache()["models"].clear()
+        t0 = time.perf_counter()
+        res = sweep(FormFindSpec(base=params), {"joint_stiffness_Nm_per_rad": np.linspace(20, 80, 50)},
+                    progress=False)
+        times.append(time.perf_counter() - t0)
+    t = float(np.median(times))
+    figs.append({"name": "kappa_sweep_50_s", "value": t, "unit": "s", "baseline": 5.0, "ratio": t / 5.0,
+                 "note": f"jointed, 2 workers, incl. model build and pool start; {res.n_errors} errors; "
+                         f"baseline = target"})
+    return figs

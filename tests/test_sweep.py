@@ -1,0 +1,111 @@
+"""Sweep facility (sweep.py): grid validation, pluggable executors, outputs, CLI.  All sweeps are tiny."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import el_tensegrity as et
+from el_tensegrity.params import ParameterError
+from el_tensegrity.sweep import FormFindSpec, SweepResult, parse_values, sweep
+
+SPEC = FormFindSpec(fidelity="lumped")
+
+
+class _NoSubmit(cf.Executor):
+    def submit(self, *a, **k):  # pragma: no cover - must never be reached
+        raise AssertionError("work was submitted although the grid is invalid")
+
+
+def _mass_and_kappa(params):
+    """A plain picklable function: the sweep passes validated Params."""
+    if params.joint_stiffness_Nm_per_rad > 60:
+        raise RuntimeError("deliberate failure")
+    return {"mass": params.total_mass_kg(), "kappa": params.joint_stiffness_Nm_per_rad}
+
+
+def test_parse_values():
+    np.testing.assert_allclose(parse_values("1:2:3"), [1.0, 1.5, 2.0])
+    np.testing.assert_allclose(parse_values("10, 20,40"), [10, 20, 40])
+    for bad in ("1:2", "a:b:3", "1:2:0", "", "x,y"):
+        with pytest.raises(ParameterError, match="values = "):
+            parse_values(bad)
+
+
+def test_grid_is_validated_before_any_work():
+    with pytest.raises(ParameterError, match="not a Params field"):
+        sweep(SPEC, {"kappa": [1, 2]}, executor=_NoSubmit(), progress=False)
+    with pytest.raises(ParameterError, match="cable_stiffness_N_per_m"):
+        sweep(SPEC, {"cable_stiffness_N_per_m": [1000.0, -5.0]}, executor=_NoSubmit(), progress=False)
+    with pytest.raises(ParameterError, match="1 or 2"):
+        sweep(SPEC, {"leg_length_m": [0.3], "cable_prestrain": [0.2], "joint_stiffness_Nm_per_rad": [30]},
+              executor=_NoSubmit(), progress=False)
+
+
+def test_default_process_pool_and_thread_executor_agree(capsys):
+    grid = {"joint_stiffness_Nm_per_rad": [35.0, 50.0]}
+    a = sweep(SPEC, grid)  # default: 2 local processes
+    with cf.ThreadPoolExecutor(max_workers=2) as ex:
+        b = sweep(SPEC, grid, executor=ex, progress=False)
+    assert a.info["executor"] == "ProcessPoolExecutor" and b.info["executor"] == "ThreadPoolExecutor"
+    for key in ("h_estimate_m", "U_J", "theta_deg", "alpha_jump_compressed_deg"):
+        np.testing.assert_allclose(a.column(key), b.column(key), rtol=1e-9)
+    assert a.statuses() == ["converged", "converged"]
+    # each point equals a direct call
+    direct = et.statics.formfind(et.preset("optimal").replace(joint_stiffness_Nm_per_rad=50.0), fidelity="lumped")
+    assert a.column("h_estimate_m")[1] == pytest.approx(direct.h_estimate_m, rel=1e-9)
+    err = capsys.readouterr().err
+    assert "2/2 points" in err  # progress on stderr
+
+
+def test_callable_errors_are_recorded_and_2d_grid_order(tmp_path):
+    grid = {"joint_stiffness_Nm_per_rad": [30.0, 70.0], "attached_mass_kg": [0.5, 0.6, 0.7]}
+    with cf.ThreadPoolExecutor(max_workers=2) as ex:
+        r = sweep(_mass_and_kappa, grid, executor=ex, progress=False, out=tmp_path, stem="t")
+    assert r.shape == (2, 3)
+    assert r.n_errors == 3
+    assert all("deliberate failure" in rec["error"] for rec in r.records[3:])
+    m = r.table("mass")
+    assert np.isnan(m[1]).all()
+    base = et.preset("optimal")
+    np.testing.assert_allclose(m[0], [base.replace(attached_mass_kg=x).total_mass_kg() for x in (0.5, 0.6, 0.7)])
+    # files
+    rows = list(csv.DictReader(open(tmp_path / "t.csv")))
+    assert len(rows) == 6 and float(rows[2]["attached_mass_kg"]) == 0.7
+    d = json.loads((tmp_path / "t.json").read_text())
+    assert d["shape"] == [2, 3] and d["names"] == list(grid)
+    assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temp files
+
+
+def test_bad_function_and_workers():
+    with pytest.raises(TypeError, match="fn_or_spec"):
+        sweep(42, {"leg_length_m": [0.3]})
+    with pytest.raises(ParameterError, match="max_workers = 0"):
+        sweep(SPEC, {"leg_length_m": [0.3]}, max_workers=0)
+
+
+def test_cli_sweep(tmp_path, capsys):
+    from el_tensegrity.cli import main
+
+    out = tmp_path / "sw"
+    rc = main(["sweep", "--fidelity", "lumped", "--param", "cable_prestrain", "--values", "0.2:0.26:2",
+               "--out", str(out), "--no-progress"])
+    assert rc == 0
+    d = json.loads((out / "sweep.json").read_text())
+    assert [r["cable_prestrain"] for r in d["records"]] == pytest.approx([0.2, 0.26])
+    assert (out / "sweep.csv").exists() and (out / "sweep.png").exists()
+    assert main(["sweep", "--param", "nope", "--values", "1:2:2", "--out", str(out)]) == 2
+    assert "nope" in capsys.readouterr().err
+
+
+def test_result_roundtrip_columns():
+    r = SweepResult(["leg_length_m"], [np.array([0.2, 0.3])],
+                    [{"leg_length_m": 0.2, "x": 1.0, "status": "converged"},
+                     {"leg_length_m": 0.3, "x": None, "status": "collapsed"}])
+    np.testing.assert_array_equal(np.isnan(r.column("x")), [False, True])
+    assert np.isnan(r.column("x", only_status=["collapsed"])[0])
