@@ -407,3 +407,52 @@ def test_bad_parameter_vector(jointed, optimal):
         jointed.parameters(optimal, overrides={"joint_stiffness": np.full(6, np.nan)})
     with pytest.raises(ValueError, match="expected 145"):
         jointed.layout.unpack(np.zeros(3))
+
+
+# ---------------------------------------------------------------------------------------------- invariance
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+def _rotation(axis, angle):
+    axis = np.asarray(axis, float)
+    axis /= np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
+
+
+_ELASTIC = [ENERGY_TERMS.index(k) for k in ("cable", "torsion", "barrier", "roll")]
+
+
+@settings(max_examples=25, deadline=None)
+@given(axis=st.lists(st.floats(-1, 1), min_size=3, max_size=3).filter(lambda a: np.linalg.norm(a) > 0.1),
+       angle=st.floats(-np.pi, np.pi), shift=st.lists(st.floats(-2, 2), min_size=3, max_size=3),
+       seed=st.integers(0, 1000))
+def test_internal_energies_invariant_under_rigid_motion(jointed, optimal, axis, angle, shift, seed):
+    """Cable, torsion, barrier and roll energies (and T under a rigid rotation of q and v) are frame-free."""
+    pv = jointed.parameters(optimal)
+    q, v = perturbed_state(jointed, pv, seed=seed, scale=2e-3)
+    R = _rotation(axis, angle)
+    q2 = (q.reshape(-1, 3) @ R.T + np.asarray(shift)).ravel()
+    v2 = (v.reshape(-1, 3) @ R.T).ravel()
+    E1 = [float(e) for e in jointed["energy"](q, v, pv)]
+    E2 = [float(e) for e in jointed["energy"](q2, v2, pv)]
+    for k in _ELASTIC + [0]:
+        assert E2[k] == pytest.approx(E1[k], rel=1e-9, abs=1e-12), ENERGY_TERMS[k]
+
+
+def test_icosahedral_symmetry_gives_equal_joint_forces(jointed, optimal):
+    """The 3-fold rotation about (1,1,1) maps the icosahedron onto itself (legs onto legs, cables onto
+    cables), so at the reference shape without gravity all six joint angles and all 24 tensions are equal
+    and the potential is stationary under that rotation's permutation."""
+    pv = jointed.parameters(optimal.replace(gravity_m_s2=0.0))
+    q = jointed.reference_configuration(pv)
+    alpha = jointed["joint_angles"](q, pv).full().ravel()
+    _, T, _ = (x.full().ravel() for x in jointed["cables"](q, 0 * q, pv))
+    assert np.ptp(alpha) < 1e-12 and np.ptp(T) < 1e-9 and T.min() > 0
+    R = _rotation([1, 1, 1], 2 * np.pi / 3)
+    X = q.reshape(-1, 3)
+    Y = X @ R.T
+    perm = [int(np.argmin(np.linalg.norm(X - y, axis=1))) for y in Y]
+    assert np.allclose(X[perm], Y, atol=1e-12)  # a symmetry of the node set (joints included)
+    g = jointed["potential"](q, pv)[1].full().reshape(-1, 3)
+    assert np.allclose(g[perm], g @ R.T, atol=1e-9)  # forces transform like the nodes
