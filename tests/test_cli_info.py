@@ -65,3 +65,14 @@ def test_readme_commands_match_ci():
     blocks = re.findall(r"```bash\n(.*?)\n```", readme, re.S)
     assert any("el-tensegrity" in b and "pip install ." in b for b in blocks[:2])
     assert any("pytest" in b for b in blocks[:2])
+
+
+def test_parameter_docs_are_current():
+    """docs/parameters.md is generated from the rule table; regenerate it when a field changes."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("mpt", ROOT / "docs" / "make_parameter_table.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert (ROOT / "docs" / "parameters.md").read_text() == mod.render(), \
+        "docs/parameters.md is stale: run python docs/make_parameter_table.py"
