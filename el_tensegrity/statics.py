@@ -84,7 +84,7 @@ __all__ = [
 ]
 
 DEFAULT_FACE = (0, 2, 5)  # report nodes {1, 3, 6}: open face, jumping pair legs 1–7 and 6–12
-STATUSES = ("converged", "collapsed", "tipped", "joint below ground", "not converged")
+STATUSES = ("converged", "joint below ground", "tipped", "collapsed", "not converged")  # increasing severity
 BCS = ("support", "contact")
 
 RESIDUAL_TOL_N = 1e-9  # stationarity residual accepted after the Newton polish (N)
@@ -270,7 +270,7 @@ class FormFindResult:
 
     @property
     def status(self) -> str:
-        """The worse of the two states' statuses (order of :data:`STATUSES`, 'not converged' worst)."""
+        """The worse of the two states' statuses (severity order of :data:`STATUSES`)."""
         states = [self.relaxed] + ([self.compressed] if self.compressed is not None else [])
         return max((s.status for s in states), key=STATUSES.index)
 
