@@ -108,10 +108,13 @@ def summarise(res):
     return {"x": res.values[0].tolist(), "records": res.to_dict()["records"]}
 
 
-def fit_k_opt(run2d, kappas, ks):
-    """Per κ: cubic fit of h(k) over converged points, its interior maximum; then the line k_opt(κ)."""
+def fit_k_opt(run2d, kappas, ks, k_range=None):
+    """Per κ: cubic fit of h(k) over converged points (within ``k_range``), its interior maximum; then the
+    line k_opt(κ) (the report's method, eq 2.20)."""
     H = run2d.table("h_estimate_m")
     OK = np.array([s == "converged" for s in run2d.statuses()]).reshape(run2d.shape)
+    if k_range is not None:
+        OK = OK & ((ks >= k_range[0]) & (ks <= k_range[1]))[None, :]
     fits = []
     for i, kap in enumerate(kappas):
         m = OK[i] & np.isfinite(H[i])
@@ -133,6 +136,24 @@ def fit_k_opt(run2d, kappas, ks):
         line = {"slope_N_per_m_per_Nm_rad": float(a), "intercept_N_per_m": float(b), "n_points": len(pts),
                 "k_at_kappa35": float(a * 35 + b)}
     return fits, line
+
+
+def argmax_line(run2d, kappas, ks, k_range=None):
+    """Fit-free variant: the grid point of largest converged h per κ, then a straight line through them."""
+    H = run2d.table("h_estimate_m")
+    OK = np.array([s == "converged" for s in run2d.statuses()]).reshape(run2d.shape)
+    if k_range is not None:
+        OK = OK & ((ks >= k_range[0]) & (ks <= k_range[1]))[None, :]
+    pts = []
+    for i, kap in enumerate(kappas):
+        if OK[i].sum() >= 4:
+            j = int(np.nanargmax(np.where(OK[i], H[i], np.nan)))
+            if 0 < j < len(ks) - 1 and OK[i, j - 1] and OK[i, j + 1]:  # an interior maximum only
+                pts.append((float(kap), float(ks[j])))
+    if len(pts) < 2:
+        return None
+    a, b = np.polyfit(*zip(*pts), 1)
+    return {"slope": float(a), "intercept": float(b), "points": pts, "k_at_kappa35": float(35 * a + b)}
 
 
 def _finite(v):
@@ -222,9 +243,14 @@ def main(argv=None) -> int:
         H = r2.table("h_estimate_m")
         OK = np.array([s == "converged" for s in r2.statuses()]).reshape(r2.shape)
         fits, line = fit_k_opt(r2, kap2, k2)
+        sens = {}
+        for rng in ((400, 6000), (1000, 4000), (500, 5000), (500, 3000)):
+            _, ln = fit_k_opt(r2, kap2, k2, rng)
+            sens[f"{rng[0]}-{rng[1]}"] = {"cubic_line": ln, "argmax_line": argmax_line(r2, kap2, k2, rng)}
         numbers["kappa_x_k"][fid] = {"kappa": kap2.tolist(), "k": k2.tolist(), "h": H.tolist(),
                                      "status": np.array(r2.statuses()).reshape(r2.shape).tolist(),
-                                     "cubic_fits": fits, "k_opt_line": line, "report_line": REPORT_LINE}
+                                     "cubic_fits": fits, "k_opt_line": line, "report_line": REPORT_LINE,
+                                     "k_range_sensitivity": sens}
         kk = np.linspace(k2.min(), k2.max(), 200)
         for i, kap in enumerate(kap2):
             c = f"C{i % 10}"
@@ -308,6 +334,11 @@ def main(argv=None) -> int:
     print(f"wrote {out / 'statics_ch2.json'} ({numbers['wall_time_s']:.1f} s)", file=sys.stderr)
     for fid in FIDS:
         print(fid, "k_opt line:", numbers["kappa_x_k"][fid]["k_opt_line"], file=sys.stderr)
+        for rng, v in numbers["kappa_x_k"][fid]["k_range_sensitivity"].items():
+            c, a = v["cubic_line"], v["argmax_line"]
+            print(f"   k in {rng}: cubic {c and round(c['slope_N_per_m_per_Nm_rad'], 1)} κ + "
+                  f"{c and round(c['intercept_N_per_m'])}; argmax {a and round(a['slope'], 1)} κ + "
+                  f"{a and round(a['intercept'])}", file=sys.stderr)
     return 0
 
 
