@@ -58,8 +58,8 @@ Certificate
 
 Status (first that applies): ``not converged`` (solver failure, non-finite values or residual above
 ``RESIDUAL_TOL_N``), ``collapsed`` (a joint inside the lower limit barrier, a cable stretched beyond
-``COLLAPSE_CABLE_STRETCH`` × rest length, nodes merged, or the COM below ``COLLAPSE_COM_FRACTION`` of its
-undeformed height), ``tipped`` (a support reaction pulling down, the COM projection outside the support
+``COLLAPSE_CABLE_STRETCH`` × rest length, nodes merged, a bend plane flipped (|roll| > 150°: a leg passed
+through its parallel partner), or the COM below ``COLLAPSE_COM_FRACTION`` of its undeformed height), ``tipped`` (a support reaction pulling down, the COM projection outside the support
 polygon, or an end node other than the face nodes on or below the ground), ``joint below ground`` (a joint
 below / on the ground), ``converged``.  Every check that fired is listed in ``flags``.
 """
@@ -94,6 +94,7 @@ COLLAPSE_BARRIER_MARGIN_DEG = 5.0  # a joint closer than this to joint_min is in
 COLLAPSE_CABLE_STRETCH = 2.0  # cable longer than this × rest length: absurd deformation
 COLLAPSE_NODE_DISTANCE_M = 1e-3  # two end nodes closer than this: merged
 COLLAPSE_COM_FRACTION = 0.2  # COM below this fraction of the undeformed COM height: collapsed
+COLLAPSE_ROLL_DEG = 150.0  # |roll| beyond this: the bend plane flipped (leg through its partner)
 GROUND_TOL_M = 1e-6  # (support bc) a non-support node below z = −GROUND_TOL_M penetrates the ground
 CONTACT_FORCE_FRACTION = 1e-3  # (contact bc) a node carries load if F_N > this × robot weight
 REACTION_TOL_N = 1e-6  # (support bc) a support reaction below −REACTION_TOL_N pulls the node down
@@ -646,6 +647,11 @@ class EquilibriumSolver:
             dd = np.linalg.norm(Xe[:, None] - Xe[None], axis=-1) + np.eye(m.n_end)
             if dd.min() < COLLAPSE_NODE_DISTANCE_M:
                 flags.append("nodes merged")
+            if roll is not None and np.any(np.abs(roll) > math.radians(COLLAPSE_ROLL_DEG)):
+                k = int(np.argmax(np.abs(roll)))
+                flags.append("bend plane flipped")
+                msg.append(f"leg {k + 1} roll angle {math.degrees(roll[k]):.0f}° (the leg crossed its parallel "
+                           f"partner: the model's roll reference is singular there)")
             if com[2] < COLLAPSE_COM_FRACTION * ref_com_h:
                 flags.append("COM collapsed")
                 msg.append(f"COM height {com[2]:.4f} m vs undeformed {ref_com_h:.4f} m")

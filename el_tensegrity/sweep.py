@@ -103,12 +103,21 @@ def _check_grid(grid: Mapping[str, Sequence[float]]) -> tuple[list[str], list[np
         if nm not in FIELD_RULES:
             raise ParameterError(f"sweep parameter {nm!r} is not a Params field; allowed: {', '.join(FIELD_RULES)}",
                                  field=str(nm))
-        v = np.atleast_1d(np.asarray(vals, dtype=float if not isinstance(vals, str) else object))
+        if isinstance(vals, str):
+            vals = [vals]
+        try:
+            v = np.atleast_1d(np.asarray(vals, dtype=float))
+        except (TypeError, ValueError):
+            v = np.atleast_1d(np.asarray(list(vals), dtype=object))  # e.g. attached_mass_placement
         if v.ndim != 1 or v.size == 0:
             raise ParameterError(f"values of {nm!r} must be a non-empty 1-D sequence", field=nm)
         names.append(nm)
         values.append(v)
     return names, values
+
+
+def _value(v):
+    return float(v) if isinstance(v, (int, float, np.integer, np.floating)) else v
 
 
 def _evaluate_point(fn, params: Params) -> dict:
@@ -275,7 +284,11 @@ class SweepResult:
         ncol = min(n, 2 if n <= 4 else 3)
         nrow = math.ceil(n / ncol)
         fig, axes = plt.subplots(nrow, ncol, figsize=(5.0 * ncol, 3.4 * nrow), squeeze=False)
-        x = np.asarray(self.values[0], float)
+        x0 = self.values[0]
+        try:
+            x = np.asarray(x0, float)
+        except (TypeError, ValueError):
+            x = np.arange(len(x0), dtype=float)
         ok = np.array([s == "converged" for s in self.statuses()]).reshape(self.shape)
         for ax, key in zip(axes.flat, metrics):
             Y = self.table(key)
@@ -333,7 +346,7 @@ def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | Non
     points = [tuple(m.flat[i] for m in mesh) for i in range(mesh[0].size)]
     params = []
     for pt in points:  # validate every point before any work starts
-        ch = {nm: (float(v) if not isinstance(v, str) else v) for nm, v in zip(names, pt)}
+        ch = {nm: _value(v) for nm, v in zip(names, pt)}
         try:
             params.append(base.replace(**ch))
         except ParameterError as exc:
@@ -355,7 +368,7 @@ def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | Non
                 rec = fut.result()
             except Exception as exc:  # noqa: BLE001 - e.g. a worker died
                 rec = {"error": f"{type(exc).__name__}: {exc}"}
-            records[i] = {**{nm: float(v) for nm, v in zip(names, points[i])}, **rec}
+            records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
             n_err += bool(rec.get("error"))
             bar.update(n_err)
     finally:

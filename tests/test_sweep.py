@@ -109,3 +109,13 @@ def test_result_roundtrip_columns():
                      {"leg_length_m": 0.3, "x": None, "status": "collapsed"}])
     np.testing.assert_array_equal(np.isnan(r.column("x")), [False, True])
     assert np.isnan(r.column("x", only_status=["collapsed"])[0])
+
+
+def test_choice_valued_field_can_be_swept(tmp_path):
+    with cf.ThreadPoolExecutor(max_workers=1) as ex:
+        r = sweep(_mass_and_kappa, {"attached_mass_placement": ["point", "uniform"]}, executor=ex,
+                  progress=False, out=tmp_path)
+    assert [rec["attached_mass_placement"] for rec in r.records] == ["point", "uniform"]
+    assert r.n_errors == 0
+    with pytest.raises(ParameterError, match="attached_mass_placement"):
+        sweep(_mass_and_kappa, {"attached_mass_placement": ["glued"]}, executor=_NoSubmit(), progress=False)
