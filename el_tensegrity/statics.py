@@ -673,9 +673,14 @@ class EquilibriumSolver:
                         msg.append(f"COM {margin * 1e3:.1f} mm outside the support triangle")
             else:
                 extra = sorted(set(grounded) - set(self.face))
+                lifted = sorted(set(self.face) - set(grounded))
                 if extra:
                     flags.append("extra end node on the ground")
-                    msg.append("grounded end nodes: " + ", ".join(f"n{i + 1}" for i in grounded))
+                if lifted:
+                    flags.append("face node lifted off the ground")
+                if extra or lifted:
+                    msg.append("grounded end nodes: " + ", ".join(f"n{i + 1}" for i in grounded)
+                               + (f" (face nodes lifted: {', '.join(f'n{i + 1}' for i in lifted)})" if lifted else ""))
                 if weight > 0 and _polygon_margin(com[:2], X[grounded, :2]) < 0:
                     flags.append("COM outside support polygon")
         tipped = len(flags) > n_before_tip

@@ -154,6 +154,21 @@ def test_joint_below_ground_and_tipping_are_detected():
     assert "joint at the lower limit barrier" in r.compressed.flags
 
 
+def test_tipping_onto_another_face_is_detected_with_the_contact_ground():
+    """Soft cables (k = 500 N/m, table 2.1 otherwise): at 50 N·m the robot rolls off its support node 3 onto
+    nodes 8 and 10 (cf. report 2.2.3: tipping below ~900 N/m).  With the bilateral support condition the same
+    case cannot tip and sinks through the plane instead (collapsed)."""
+    P = et.preset("standard").replace(cable_stiffness_N_per_m=500.0)
+    rc = st.formfind(P, fidelity="lumped", bc="contact")
+    assert rc.relaxed.status == "converged"
+    c = rc.compressed
+    assert c.status == "tipped", (c.flags, c.message)
+    assert "face node lifted off the ground" in c.flags and 2 not in c.grounded_nodes
+    assert {0, 5} <= set(c.grounded_nodes)
+    assert sum(c.reactions_N.values()) == pytest.approx(c.mass_kg * c.gravity_m_s2, rel=1e-8)
+    assert st.formfind(P, fidelity="lumped", bc="support").compressed.status == "collapsed"
+
+
 @pytest.mark.parametrize("fidelity", FIDELITIES)
 def test_stored_energy_equals_motor_work_along_quasi_static_path(fidelity):
     """Π = V + τ·α stationary along τ ∈ [0, T] ⇒ V(T) − V(0) = −∫ τ dα = −T α(T) + ∫₀ᵀ α(τ) dτ (per jumping
