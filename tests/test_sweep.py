@@ -119,3 +119,39 @@ def test_choice_valued_field_can_be_swept(tmp_path):
     assert r.n_errors == 0
     with pytest.raises(ParameterError, match="attached_mass_placement"):
         sweep(_mass_and_kappa, {"attached_mass_placement": ["glued"]}, executor=_NoSubmit(), progress=False)
+
+
+def _figures_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "derivations" / "report_figures_ch2.py"
+    spec = importlib.util.spec_from_file_location("report_figures_ch2", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_optimal_k_line_fit_recovers_a_known_line():
+    """eq 2.20 machinery on synthetic data: h(κ, k) = −(k − k*(κ))² with k* = 40κ + 300 (a cubic fits exactly)."""
+    mod = _figures_module()
+    kap, ks = np.array([30.0, 40.0, 50.0, 60.0]), np.linspace(500, 4000, 15)
+    recs = [{"joint_stiffness_Nm_per_rad": a, "cable_stiffness_N_per_m": k, "status": "converged",
+             "h_estimate_m": -((k - (40 * a + 300)) / 1000) ** 2} for a in kap for k in ks]
+    r = SweepResult(["joint_stiffness_Nm_per_rad", "cable_stiffness_N_per_m"], [kap, ks], recs)
+    fits, line = mod.fit_k_opt(r, kap, ks)
+    assert [f["k_opt"] for f in fits] == pytest.approx(40 * kap + 300, rel=1e-9)
+    assert line["slope_N_per_m_per_Nm_rad"] == pytest.approx(40.0, rel=1e-9)
+    assert line["intercept_N_per_m"] == pytest.approx(300.0, rel=1e-7)
+    recs[3]["status"] = "collapsed"  # non-converged points are not fitted
+    assert mod.fit_k_opt(r, kap, ks)[0][0]["n_points"] == len(ks) - 1
+
+
+@pytest.mark.slow
+def test_report_figures_script_quick_run(tmp_path):
+    mod = _figures_module()
+    assert mod.main(["--quick", "--out", str(tmp_path)]) == 0
+    for n in ("2_7", "2_8", "2_9", "2_10", "2_12", "2_13", "2_14"):
+        assert (tmp_path / f"statics_fig{n}.png").read_bytes()[:4] == b"\x89PNG"
+    d = json.loads((tmp_path / "statics_ch2.json").read_text())
+    assert {"leg_length", "kappa", "cable_stiffness", "kappa_x_k", "delta", "delta_kappa35"} <= set(d)
