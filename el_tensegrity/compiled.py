@@ -296,14 +296,25 @@ def _probe(pairs, model) -> str | None:
 
 
 # ---------------------------------------------------------------------------------------------- load
-def _external_options(name: str, der: dict) -> dict:
-    # With a compiled forward derivative CasADi's MX AD would build a Jacobian (e.g. IDAS's Newton matrix)
-    # from ~one fwd1 call per colour (84 for the icosahedron) instead of one jac_ode call; disabling the
-    # forward-mode heuristic makes Jacobians and forward sensitivities use jac_ode.  f.forward(1) is still
-    # the compiled fwd1_<name>.
+def _external_options(name: str, der: dict, manifest: dict, ref: ca.Function) -> dict:
+    """``casadi.external`` options for ``name``: steer CasADi's derivative heuristics to the compiled code.
+
+    CasADi's MX AD propagates ``nfwd`` forward directions through a call either with ``fwd1_<name>``
+    (``nfwd`` calls) or with ``jac_<name>`` (one call plus a product).  Its rule is: use the Jacobian if
+    ``jac_penalty·(1 − w)·nnz_out < w·nfwd`` (``w`` = ``ad_weight``).  With ``w = 2·nnz_out/(2·nnz_out + r)``
+    and ``r`` = (instructions of jac) / (instructions of fwd1) the Jacobian is used exactly when it is
+    cheaper (``nfwd > r``): IDAS's Newton matrix then costs one ``jac_ode`` call, not one ``fwd1_ode``
+    call per colour (84 for the icosahedron), while single forward directions still use ``fwd1_ode``.
+    The reverse rule then never prefers the Jacobian, so adjoints use ``adj1_<name>``.
+    """
     kinds = der.get(name, ())
     if "jac" in kinds and "fwd" in kinds:
-        return {"enable_forward": False}
+        counts = manifest.get("instructions", {})
+        n_jac, n_fwd = counts.get(f"jac_{name}"), counts.get(f"fwd1_{name}")
+        if n_jac and n_fwd:
+            r = max(n_jac / n_fwd, 1.0)
+            nnz_out = float(ref.nnz_out())
+            return {"ad_weight": 2 * nnz_out / (2 * nnz_out + r)}
     return {}
 
 
@@ -323,7 +334,7 @@ def _load_entry(entry: Path, key: str, names, der, model, full_probe: bool) -> d
         raise _Corrupt(f"SHA-256 of {lib.name} does not match the manifest")
     try:
         imp = ca.Importer(str(lib), "dll")
-        fns = {n: ca.external(n, imp, _external_options(n, der)) for n in names}
+        fns = {n: ca.external(n, imp, _external_options(n, der, manifest, model.functions[n])) for n in names}
     except RuntimeError as exc:
         raise _Corrupt(f"cannot load {lib.name}: {exc}") from exc
     pairs = [(fns[n], model.functions[n]) for n in names]
@@ -395,6 +406,7 @@ def _generate_units(model, names, der, stem: str, outdir: Path, flags, large_fla
             group.append(f.reverse(1))
         for g in group:
             (large if g.n_instructions() > LARGE_INSTRUCTIONS else small).append(g)
+    counts = {g.name(): int(g.n_instructions()) for g in small + large}
     units = []
     for k, (fs, fl) in enumerate([(small, flags)] + [([g], large_flags) for g in large]):
         if not fs:
@@ -405,7 +417,7 @@ def _generate_units(model, names, der, stem: str, outdir: Path, flags, large_fla
             cg.add(g)
         cg.generate(str(outdir) + os.sep)
         units.append((cname, tuple(fl), [g.name() for g in fs]))
-    return units
+    return units, counts
 
 
 def _compile_units(cc: str, units, workdir: Path, lib_name: str, jobs: int) -> None:
@@ -460,7 +472,7 @@ def _build(model, names, der, root: Path, key: str, material: dict, flags, large
         stem = f"el_{key[:12]}"
         lib_name = f"{stem}_{uuid.uuid4().hex[:8]}.so"
         t0 = time.perf_counter()
-        units = _generate_units(model, names, der, stem, tmp, flags, large_flags)
+        units, counts = _generate_units(model, names, der, stem, tmp, flags, large_flags)
         t_gen = time.perf_counter() - t0
         size = sum((tmp / c).stat().st_size for c, _, _ in units)
         text = (f"{_describe(model, names, der)} ({size / 1e6:.1f} MB of C, {len(units)} unit"
@@ -477,7 +489,7 @@ def _build(model, names, der, root: Path, key: str, material: dict, flags, large
             "library_sha256": _sha256_file(tmp / lib_name),
             "sources": {c: {"sha256": _sha256_file(tmp / c), "flags": list(fl), "functions": fs}
                         for c, fl, fs in units},
-            "functions": names, "derivatives": {n: list(k) for n, k in der.items()},
+            "instructions": counts, "functions": names, "derivatives": {n: list(k) for n, k in der.items()},
             "codegen_s": round(t_gen, 3), "compile_s": round(t_cc, 3),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
