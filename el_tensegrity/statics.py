@@ -786,8 +786,8 @@ def formfind(params, torque=None, *, fidelity="jointed", bc="support", face=DEFA
     relaxed = S.solve(pv, None)
     if not np.any(tau != 0):
         return FormFindResult(relaxed, None, S.pair, 0.0, {}, 0.0, 0.0, relaxed.theta_deg)
-    compressed = S.solve(pv, tau, q0=relaxed.q if np.all(np.isfinite(relaxed.q)) else None,
-                         torque_limit=params.motor_torque_limit_Nm)
+    warm = relaxed.status != "not converged" and np.all(np.isfinite(relaxed.q))
+    compressed = S.solve(pv, tau, q0=relaxed.q if warm else None, torque_limit=params.motor_torque_limit_Nm)
     Er, Ec = relaxed.energies_J, compressed.energies_J
     terms = {k: Ec[k] - Er[k] for k in ENERGY_TERMS if k != "kinetic"}
     U = terms["torsion"] + terms["cable"]
