@@ -263,7 +263,11 @@ class Model:
         if self.ground:
             depth = ca.fmax(-z, 0)
             n_g = P("ground_exponent")
-            V_ground = P("ground_stiffness") / (n_g + 1) * ca.sum1(depth ** (n_g + 1))
+            # depth^e written so that its derivative w.r.t. the (runtime) exponent is 0, not 0·log 0 = NaN,
+            # out of contact (a NaN there poisons the full Jacobian CasADi forms for MX calls / IDAS)
+            def dpow(dd, e):
+                return ca.if_else(dd > 0, 1, 0) * ca.fmax(dd, 1e-30) ** e
+            V_ground = P("ground_stiffness") / (n_g + 1) * ca.sum1(dpow(depth, n_g + 1))
         else:
             depth = ca.SX.zeros(self.n_nodes)
             V_ground = ca.SX(0)
@@ -318,7 +322,7 @@ class Model:
             n_g = P("ground_exponent")
             for i in range(self.n_nodes):
                 vx, vy, vz = v[3 * i], v[3 * i + 1], v[3 * i + 2]
-                f_el = P("ground_stiffness") * depth[i] ** n_g
+                f_el = P("ground_stiffness") * dpow(depth[i], n_g)
                 fn = ca.fmax(f_el * (1 - P("ground_damping") * vz), 0)  # δ̇ = −ż
                 F_normal[i] = fn
                 Q_gd[3 * i + 2] = fn - f_el
