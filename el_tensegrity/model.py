@@ -226,7 +226,10 @@ class Model:
             ref_pt = ends_centroid if partner is None else 0.5 * (X[t.legs[partner][0]] + X[t.legs[partner][1]])
             uo = mid - ref_pt
             uo = uo - ca.dot(uo, e) * e
-            uhat = uo / sym.safe_norm(uo)
+            # The roll angle is invariant to the length of uhat (s and c scale together), so normalise with
+            # a 1 mm regulariser: exact away from the degenerate line-up of a leg with its partner
+            # (|uo| ~ 0.15 m normally), and a bounded Hessian (~1/mm, not ~1/ε) when they do line up.
+            uhat = uo / sym.safe_norm(uo, sym.EPS_REFERENCE)
             if self.fidelity == "jointed":
                 Jp = X[self.joint_node_index(k)]
                 alpha.append(sym.interior_angle(a - Jp, b_ - Jp))
