@@ -56,7 +56,7 @@ __all__ = ["CacheError", "cache_dir", "model_functions", "save_functions", "load
            "cache_entry", "clear_cache", "STATS", "DEFAULT_FLAGS", "LARGE_FLAGS", "DEFAULT_DERIVATIVES"]
 
 #: Bump when the way code is generated or laid out changes (invalidates every cache entry).
-CODEGEN_VERSION = 1
+CODEGEN_VERSION = 2
 #: Compiler flags for ordinary functions (the RHS, energies, ...): cheap to compile, run often.
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
 #: Flags for very large functions (the ODE Jacobian): see docs/compiled.md for the measured trade-off.
@@ -412,7 +412,10 @@ def _generate_units(model, names, der, stem: str, outdir: Path, flags, large_fla
         if not fs:
             continue
         cname = f"{stem}_{k}.c"
-        cg = ca.CodeGenerator(cname, {"with_header": False})
+        opts = {"with_header": False}
+        if k > 0:  # very large: work vector instead of locals (gcc -O1 needs 1.8 GB instead of 9 GB)
+            opts["avoid_stack"] = True
+        cg = ca.CodeGenerator(cname, opts)
         for g in fs:
             cg.add(g)
         cg.generate(str(outdir) + os.sep)

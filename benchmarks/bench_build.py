@@ -1,0 +1,137 @@
+"""Compiled model functions: build time (cold / warm cache) and evaluation speed, compiled vs interpreted.
+
+Figures (medians; the machine has 2 noisy cores):
+
+* ``build_cold_s`` — ``build_model`` + code generation + compilation into an empty cache (one run: it is
+  long); ``compile_s`` is the compiler part alone (from the cache manifest).
+* ``build_warm_s`` — ``build_model`` + cache load (key, SHA-256 check, dlopen, probe); target ≤ 0.5 s.
+* ``rhs_eval_us`` / ``jac_eval_us`` — µs per evaluation of ``ode`` / its Jacobian ``jac_ode``,
+  compiled, with the interpreted (SX virtual machine) time as baseline; ``ratio`` = interpreted / compiled.
+  Evaluated through ``Function.map(N, "serial")`` so that the ~30 µs Python call overhead is excluded.
+* ``idas_sim_s`` — wall time of a passive IDAS run (0.2 s of motion from a perturbed rest shape) with the
+  compiled ``ode`` (its Newton matrix from ``jac_ode``) vs the interpreted one, both called on MX symbols.
+
+``--quick`` uses the 3-bar prism for the cold build (seconds instead of about a minute); the evaluation
+figures always use the jointed icosahedron (its warm cache entry is built once if missing).
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+
+import casadi as ca
+import numpy as np
+
+
+def _median_per_eval(f, args, n_map: int, repeat: int) -> float:
+    F = f.map(n_map, "serial")
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        F(*args)
+        ts.append((time.perf_counter() - t0) / n_map)
+    return statistics.median(ts)
+
+
+def _idas_run(model, ode, x0, pv, duration):
+    X = ca.MX.sym("x", model.nx)
+    P = ca.MX.sym("p", model.layout.size + model.nu)
+    rhs = ode(X, P[model.layout.size:], P[:model.layout.size])
+    F = ca.integrator("F", "idas", {"x": X, "p": P, "ode": rhs}, 0.0, [duration],
+                      {"abstol": 1e-10, "reltol": 1e-8, "max_num_steps": 10 ** 6})
+    t0 = time.perf_counter()
+    xf = F(x0=x0, p=np.r_[pv, np.zeros(model.nu)])["xf"].full()
+    return time.perf_counter() - t0, F.stats(), xf
+
+
+def run(quick: bool) -> list[dict]:
+    import el_tensegrity as et
+    from el_tensegrity import compiled as C
+
+    out = []
+    repeat = 3 if quick else 7
+    with tempfile.TemporaryDirectory(prefix="bench_build_") as tmp:
+        # ------------------------------------------------------------------ cold build
+        topo = et.prism if quick else et.icosahedron
+        label = "prism-3bar" if quick else "icosahedron"
+        t0 = time.perf_counter()
+        m = et.build_model(topo(), "jointed")
+        C.model_functions(m, cache=tmp, progress=True)
+        cold = time.perf_counter() - t0
+        man = C.cache_entry(m, cache=tmp)
+        out.append({"name": "build_cold_s", "value": round(cold, 2), "unit": "s", "model": f"jointed {label}",
+                    "compile_s": man["compile_s"], "codegen_s": man["codegen_s"],
+                    "flags": f"{' '.join(C.DEFAULT_FLAGS)} / large {' '.join(C.LARGE_FLAGS)}"})
+        # ------------------------------------------------------------------ warm build (icosahedron)
+        ico_cache = tmp
+        if quick:
+            ico_cache = None  # the user cache: built once, then reused by every quick run
+        C.model_functions(et.build_model(et.icosahedron(), "jointed"), cache=ico_cache, progress=True)
+        ts = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            m = et.build_model(et.icosahedron(), "jointed")
+            fns = C.model_functions(m, cache=ico_cache, progress=False)
+            ts.append(time.perf_counter() - t0)
+        t_model = statistics.median([_timed(lambda: et.build_model(et.icosahedron(), "jointed"))
+                                     for _ in range(repeat)])
+        out.append({"name": "build_warm_s", "value": round(statistics.median(ts), 3), "unit": "s",
+                    "model": "jointed icosahedron", "build_model_s": round(t_model, 3), "target": 0.5})
+
+        # ------------------------------------------------------------------ evaluation speed
+        pv = m.parameters(et.preset("optimal"))
+        rng = np.random.default_rng(0)
+        q = m.reference_configuration(pv) + rng.normal(scale=1e-3, size=m.nq)
+        x = np.r_[q, rng.normal(scale=0.2, size=m.nq)]
+        n_map = 100 if quick else 400
+        X = np.tile(x[:, None], (1, n_map))
+        U = np.zeros((m.nu, n_map))
+        PV = np.tile(pv[:, None], (1, n_map))
+        XD = np.tile(m["ode"](x, np.zeros(m.nu), pv).full(), (1, n_map))
+        fi, fc = m["ode"], fns["ode"]
+        Ji, Jc = fi.jacobian(), fc.jacobian()
+        for name, (a, b, args) in {"rhs_eval_us": (fc, fi, (X, U, PV)),
+                                   "jac_eval_us": (Jc, Ji, (X, U, PV, XD))}.items():
+            tc = _median_per_eval(a, args, n_map, repeat) * 1e6
+            ti = _median_per_eval(b, args, n_map, repeat) * 1e6
+            out.append({"name": name, "value": round(tc, 2), "unit": "us", "baseline": round(ti, 2),
+                        "ratio": round(ti / tc, 2), "model": "jointed icosahedron",
+                        "instructions": int(b.n_instructions())})
+
+        # ------------------------------------------------------------------ IDAS with the compiled model
+        q0, v0 = m.project(m.reference_configuration(pv, face=(0, 2, 5), height=0.05) * 1.0,
+                           rng.normal(scale=0.1, size=m.nq), pv)
+        X0 = q0.reshape(-1, 3)
+        X0[:m.n_end] = X0[:m.n_end].mean(axis=0) + 0.995 * (X0[:m.n_end] - X0[:m.n_end].mean(axis=0))
+        q0, v0 = m.project(X0.ravel(), v0, pv)
+        x0 = np.r_[q0, v0]
+        duration = 0.05 if quick else 0.2
+        res = {}
+        for lab, ode in (("compiled", fc), ("interpreted", fi)):
+            walls = []
+            for _ in range(1 if quick else 3):
+                wall, stats, xf = _idas_run(m, ode, x0, pv, duration)
+                walls.append(wall)
+            res[lab] = (statistics.median(walls), stats, xf)
+        (tc, sc, xc), (ti, si, xi) = res["compiled"], res["interpreted"]
+        out.append({"name": "idas_sim_s", "value": round(tc, 4), "unit": "s", "baseline": round(ti, 4),
+                    "ratio": round(ti / tc, 2), "duration_s": duration, "nsteps": int(sc.get("nsteps", -1)),
+                    "nlinsetups": int(sc.get("nlinsetups", -1)),
+                    "max_state_difference": float(np.max(np.abs(xc - xi)))})
+    return out
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    for fig in run("--quick" in sys.argv):
+        print(json.dumps(fig))
