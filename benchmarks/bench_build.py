@@ -63,6 +63,7 @@ def run(quick: bool) -> list[dict]:
         man = C.cache_entry(m, cache=tmp)
         out.append({"name": "build_cold_s", "value": round(cold, 2), "unit": "s", "model": f"jointed {label}",
                     "compile_s": man["compile_s"], "codegen_s": man["codegen_s"],
+                    "units": {c: [u["bytes"], u["compile_s"], u["flags"]] for c, u in man["sources"].items()},
                     "flags": f"{' '.join(C.DEFAULT_FLAGS)} / large {' '.join(C.LARGE_FLAGS)}"})
         # ------------------------------------------------------------------ warm build (icosahedron)
         ico_cache = tmp
@@ -108,18 +109,22 @@ def run(quick: bool) -> list[dict]:
         q0, v0 = m.project(X0.ravel(), v0, pv)
         x0 = np.r_[q0, v0]
         duration = 0.05 if quick else 0.2
+        # the same library loaded without the derivative steering: IDAS's Newton matrix from fwd1_ode calls
+        entry = C.cache_entry(m, cache=ico_cache)
+        plain = ca.external("ode", f"{entry['path']}/{entry['library']}")
         res = {}
-        for lab, ode in (("compiled", fc), ("interpreted", fi)):
+        for lab, ode in (("compiled", fc), ("interpreted", fi), ("fwd1", plain)):
             walls = []
             for _ in range(1 if quick else 3):
                 wall, stats, xf = _idas_run(m, ode, x0, pv, duration)
                 walls.append(wall)
             res[lab] = (statistics.median(walls), stats, xf)
-        (tc, sc, xc), (ti, si, xi) = res["compiled"], res["interpreted"]
+        (tc, sc, xc), (ti, si, xi), (tf, _, _) = res["compiled"], res["interpreted"], res["fwd1"]
         out.append({"name": "idas_sim_s", "value": round(tc, 4), "unit": "s", "baseline": round(ti, 4),
                     "ratio": round(ti / tc, 2), "duration_s": duration, "nsteps": int(sc.get("nsteps", -1)),
                     "nlinsetups": int(sc.get("nlinsetups", -1)),
-                    "max_state_difference": float(np.max(np.abs(xc - xi)))})
+                    "max_state_difference": float(np.max(np.abs(xc - xi))),
+                    "newton_matrix_from_fwd1_s": round(tf, 4)})
     return out
 
 

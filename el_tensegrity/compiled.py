@@ -228,9 +228,9 @@ def _flags(value, default, what) -> tuple[str, ...]:
 
 
 # ---------------------------------------------------------------------------------------------- probe
-def _probe_inputs(fn: ca.Function, model, seed: int = 20240531) -> list[np.ndarray]:
-    """A fixed, physically meaningful evaluation point for ``fn``: the optimal preset's parameters, the
-    reference configuration perturbed by 1 mm, random velocities and torques (same in every process)."""
+def _probe_point(model, seed: int = 20240531) -> dict:
+    """A fixed, physically meaningful evaluation point: the optimal preset's parameters, the reference
+    configuration perturbed by 1 mm, random velocities and torques (the same in every process)."""
     rng = np.random.default_rng(seed)
     try:
         from .params import preset
@@ -245,11 +245,16 @@ def _probe_inputs(fn: ca.Function, model, seed: int = 20240531) -> list[np.ndarr
     q = q + rng.normal(scale=1e-3, size=q.size)
     v = rng.normal(scale=0.2, size=model.nq)
     u = rng.normal(scale=1.0, size=model.nu)
-    known = {"q": q, "v": v, "u": u, "p": pv, "x": np.r_[q, v]}
+    return {"q": q, "v": v, "u": u, "p": pv, "x": np.r_[q, v]}
+
+
+def _probe_inputs(fn: ca.Function, point: dict, seed: int = 7) -> list:
+    """Inputs of ``fn`` at the probe point; derivative seeds and other inputs are seeded random numbers."""
+    rng = np.random.default_rng(seed)
     args = []
     for i in range(fn.n_in()):
         nm, sp = fn.name_in(i), fn.sparsity_in(i)
-        val = known.get(nm)
+        val = point.get(nm)
         if val is None or val.size != sp.nnz():  # derivative seeds, nominal outputs, unknown inputs
             val = rng.normal(size=sp.nnz())
         args.append(ca.DM(sp, val))
@@ -279,11 +284,12 @@ def _check_same_signature(ext: ca.Function, ref: ca.Function) -> str | None:
 
 def _probe(pairs, model) -> str | None:
     """Compare compiled vs interpreted Functions at the probe point; returns a reason or None."""
+    point = _probe_point(model)
     for ext, ref in pairs:
         why = _check_same_signature(ext, ref)
         if why:
             return why
-        args = _probe_inputs(ref, model)
+        args = _probe_inputs(ref, point)
         try:
             got, want = _evaluate(ext, args), _evaluate(ref, args)
         except RuntimeError as exc:
@@ -423,16 +429,20 @@ def _generate_units(model, names, der, stem: str, outdir: Path, flags, large_fla
     return units, counts
 
 
-def _compile_units(cc: str, units, workdir: Path, lib_name: str, jobs: int) -> None:
-    """Compile the translation units (in parallel, ``jobs`` at a time) and link them into one library."""
+def _compile_units(cc: str, units, workdir: Path, lib_name: str, jobs: int) -> dict:
+    """Compile the translation units (in parallel, ``jobs`` at a time) and link them into one library;
+    returns the wall seconds per unit."""
     objs = []
     errors: list[BaseException] = []
+    seconds: dict[str, float] = {}
 
     def one(cfile, fl):
+        t0 = time.perf_counter()
         try:
             _run_compiler([cc, *fl, "-fPIC", "-c", cfile, "-o", cfile[:-2] + ".o"], workdir)
         except BaseException as exc:  # noqa: BLE001 - re-raised below
             errors.append(exc)
+        seconds[cfile] = round(time.perf_counter() - t0, 3)
 
     threads: list[threading.Thread] = []
     for cfile, fl, _ in units:
@@ -447,6 +457,7 @@ def _compile_units(cc: str, units, workdir: Path, lib_name: str, jobs: int) -> N
     if errors:
         raise errors[0]
     _run_compiler([cc, "-shared", *objs, "-o", lib_name, "-lm"], workdir)
+    return seconds
 
 
 def _write_json(path: Path, data) -> None:
@@ -465,11 +476,27 @@ def _describe(model, names, der) -> str:
             f"{getattr(t, 'name', 'model')} model{' with ground' if model.ground else ''}")
 
 
+_STALE_S = 6 * 3600  # a build directory older than this belongs to a killed process
+
+
+def _remove_stale(root: Path) -> None:
+    """Remove ``tmp-*``/``trash-*`` directories left by killed processes (older than 6 h)."""
+    now = time.time()
+    for child in root.glob("*-*"):
+        if child.name.startswith(("tmp-", "trash-")):
+            try:
+                if now - child.stat().st_mtime > _STALE_S:
+                    shutil.rmtree(child, ignore_errors=True)
+            except OSError:
+                pass
+
+
 def _build(model, names, der, root: Path, key: str, material: dict, flags, large_flags, progress: bool,
            jobs: int) -> tuple[Path, dict]:
     """Generate, compile, verify in a temporary directory; returns (tmp_dir, loaded functions)."""
     cc, _ = _compiler()
     root.mkdir(parents=True, exist_ok=True)
+    _remove_stale(root)
     tmp = Path(tempfile.mkdtemp(prefix=f"tmp-{key[:12]}-", dir=root))
     try:
         stem = f"el_{key[:12]}"
@@ -483,14 +510,15 @@ def _build(model, names, der, root: Path, key: str, material: dict, flags, large
                 f"{'/' + ' '.join(large_flags) if len(units) > 1 else ''})")
         t1 = time.perf_counter()
         with _Progress(progress, text):
-            _compile_units(cc, units, tmp, lib_name, jobs)
+            unit_s = _compile_units(cc, units, tmp, lib_name, jobs)
         t_cc = time.perf_counter() - t1
         for c, _, _ in units:
             (tmp / (c[:-2] + ".o")).unlink(missing_ok=True)
         manifest = {
             "key": key, "key_material": material, "library": lib_name,
             "library_sha256": _sha256_file(tmp / lib_name),
-            "sources": {c: {"sha256": _sha256_file(tmp / c), "flags": list(fl), "functions": fs}
+            "sources": {c: {"sha256": _sha256_file(tmp / c), "flags": list(fl), "functions": fs,
+                            "bytes": (tmp / c).stat().st_size, "compile_s": unit_s.get(c)}
                         for c, fl, fs in units},
             "instructions": counts, "functions": names, "derivatives": {n: list(k) for n, k in der.items()},
             "codegen_s": round(t_gen, 3), "compile_s": round(t_cc, 3),

@@ -458,3 +458,15 @@ def test_icosahedron_compiled_agrees_and_hits(tmp_path, monkeypatch):
             _close(g.full(), w.full())
     _forbid_compiler(monkeypatch)
     C.model_functions(et.build_model(et.icosahedron(), "jointed"), progress=False)
+
+
+def test_stale_build_directories_are_removed(prism_model, tmp_path):
+    root = tmp_path / C._LAYOUT
+    stale, fresh = root / "tmp-0123456789ab-dead", root / "tmp-0123456789ab-live"
+    stale.mkdir(parents=True)
+    fresh.mkdir()
+    old = __import__("time").time() - 7 * 3600
+    os.utime(stale, (old, old))
+    C.model_functions(prism_model, names=["com"], derivatives={}, cache=tmp_path, progress=False)
+    assert not stale.exists()  # left by a killed process
+    assert fresh.exists()  # may be another process's build in progress
