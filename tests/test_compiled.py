@@ -234,6 +234,22 @@ def test_compiled_ode_inside_idas_uses_the_compiled_jacobian(prism_model, prism_
     _close(out["compiled"], out["interpreted"], tol=1e-9)
 
 
+def test_without_steering_casadi_would_build_the_newton_matrix_from_fwd1(prism_model, prism_cache,
+                                                                         prism_compiled):
+    """Guards the reason for the ad_weight option: the same library loaded plainly makes IDAS's jacF call
+    fwd1_ode per direction.  If a CasADi upgrade changes this, revisit _external_options."""
+    m = prism_model
+    entry = C.cache_entry(m, NAMES, cache=prism_cache)
+    plain = ca.external("ode", str(Path(entry["path"]) / entry["library"]))
+    X = ca.MX.sym("x", m.nx)
+    P = ca.MX.sym("p", m.layout.size + m.nu)
+    F = ca.integrator("F", "idas", {"x": X, "p": P, "ode": plain(X, P[m.layout.size:], P[:m.layout.size])},
+                      0.0, [0.1])
+    jacF = F.get_function("jacF")
+    assert [jacF.get_function(n).name() for n in jacF.get_function()] == ["fwd1_ode"]
+    assert prism_compiled["ode"].forward(1).is_a("External")  # steering keeps fwd1 for few directions
+
+
 # ------------------------------------------------------------------------------------------ cache
 def test_second_build_is_a_cache_hit(prism_model, prism_cache, prism_compiled, monkeypatch):
     _forbid_compiler(monkeypatch)
