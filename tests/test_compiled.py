@@ -234,6 +234,27 @@ def test_compiled_ode_inside_idas_uses_the_compiled_jacobian(prism_model, prism_
     _close(out["compiled"], out["interpreted"], tol=1e-9)
 
 
+def test_adjoint_gradient_through_idas_with_the_compiled_ode(prism_model, prism_compiled):
+    """Reverse mode through IDAS (what single-shooting optimal control uses) works with the external ode
+    (its adj1_ode) and gives the interpreted model's gradient."""
+    m = prism_model
+    pv = m.parameters(et.preset("optimal"))
+    q, v = m.project(m.reference_configuration(pv) * 1.01, np.zeros(m.nq), pv)
+    x0, p0 = np.r_[q, v], np.r_[pv, np.zeros(m.nu)]
+    res = {}
+    for label, ode in (("compiled", prism_compiled["ode"]), ("interpreted", m["ode"])):
+        X = ca.MX.sym("x", m.nx)
+        P = ca.MX.sym("p", m.layout.size + m.nu)
+        F = ca.integrator("F", "idas", {"x": X, "p": P, "ode": ode(X, P[m.layout.size:], P[:m.layout.size])},
+                          0.0, [0.1], {"reltol": 1e-10, "abstol": 1e-12})
+        J = ca.sumsqr(F(x0=X, p=P)["xf"][:m.nq])
+        G = ca.Function("G", [X, P], [J, ca.gradient(J, X), ca.gradient(J, P)])
+        res[label] = [r.full() for r in G(x0, p0)]
+    for g, w in zip(res["compiled"], res["interpreted"]):
+        assert np.linalg.norm(w) > 0
+        assert np.linalg.norm(g - w) <= 1e-6 * np.linalg.norm(w)
+
+
 def test_without_steering_casadi_would_build_the_newton_matrix_from_fwd1(prism_model, prism_cache,
                                                                          prism_compiled):
     """Guards the reason for the ad_weight option: the same library loaded plainly makes IDAS's jacF call
