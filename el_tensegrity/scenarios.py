@@ -1,0 +1,194 @@
+"""Standard simulation scenarios: settle from a drop, the standard jump, the release jump.
+
+* :func:`rest_state` — the robot at rest on a face (optionally with a held torque on the jumping pair),
+  found by *settling*: a drop from ``drop_height`` simulated with every damping coefficient multiplied by
+  ``damping_boost`` (the static equilibrium does not depend on damping; only the time to reach it does).
+  Independent of the statics module on purpose.  Cached in memory per (model, parameters, face, torque).
+* :func:`settle` — the physical drop: the real parameters, from ``drop_height`` onto ``face``.
+* :func:`standard_jump` — from rest on an open face, ramp the torque on the grounded parallel pair
+  0 → τ over 0.5 s, hold 1 s, release (torque to zero at 1.5 s), fly, land, stop 1 s after release.
+* :func:`release_jump` — from the static compressed state (the pair held at τ) release at t = 0.
+
+Every scenario returns ``(result, metrics)``: the :class:`~el_tensegrity.simulation.SimulationResult` and a
+JSON-ready dict with at least ``rest_com_height_m``, ``apex_rise_m``, ``clearance_m``, ``flight_time_s``,
+``events``, ``power_balance_residual_J`` and ``wall_time_s``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+
+import numpy as np
+
+from .simulation import PiecewiseLinear, SimulationResult, simulate
+
+__all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS",
+           "jump_actuation", "DEFAULT_FACE"]
+
+DEFAULT_FACE = (0, 2, 5)  # report nodes {1, 3, 6}: open face, jumping pair legs 1–7 and 6–12
+_REST_CACHE: dict = {}
+
+
+def _pvec(model, params):
+    return np.asarray(params, float).ravel() if isinstance(params, np.ndarray) else model.parameters(params)
+
+
+def _boosted(model, pv, boost):
+    vals = model.layout.unpack(pv)
+    for k in ("cable_damping", "joint_damping", "roll_damping"):
+        vals[k] = vals[k] * boost
+    return model.layout.pack(vals)
+
+
+def _pair(model, face):
+    pair = model.topology.jumping_pair(face)
+    if pair is None:
+        raise ValueError(f"face = {tuple(face)} is not allowed: it is a closed face (no parallel pair on the "
+                         f"ground); choose an open face, e.g. {model.topology.open_faces()[:3]}")
+    return pair
+
+
+def _check_torque(torque):
+    if not (isinstance(torque, (int, float)) and np.isfinite(torque)):
+        raise ValueError(f"torque = {torque!r} is not allowed: must be a finite number (N·m)")
+
+
+def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_height: float = 0.005,
+               damping_boost: float = 10.0, duration: float = 2.0, mode: str = "compiled",
+               force_tol: float = 0.5, progress: bool = False) -> np.ndarray:
+    """State ``x = [q; v ≈ 0]`` at rest on ``face`` with ``torque`` (N·m) held on the face's jumping pair.
+
+    Raises ``RuntimeError`` if the structure is not at rest (max unbalanced node force ``|M a|`` above
+    ``force_tol`` N, real parameters) after ``duration`` s.
+    """
+    _check_torque(torque)
+    pv = _pvec(model, params)
+    key = (id(model), hashlib.sha1(pv.tobytes()).hexdigest(), tuple(face), float(torque), drop_height,
+           damping_boost, duration)
+    if key in _REST_CACHE:
+        return _REST_CACHE[key].copy()
+    pvb = _boosted(model, pv, damping_boost)
+    q0 = model.reference_configuration(pvb, face=face, height=drop_height)
+    U = np.zeros((3, model.nu))
+    if torque:
+        for k in _pair(model, face):
+            U[1:, k] = torque
+    act = PiecewiseLinear([0.0, 0.5, duration], U)
+    res = simulate(model, pvb, np.r_[q0, np.zeros(model.nq)], act, (0.0, duration), mode=mode,
+                   detect_events=False, progress=progress)
+    x = res.x[-1].copy()  # velocities kept: regularised friction "sticks" by a tiny creep velocity
+    q, v = model.project(x[:model.nq], x[model.nq:], pv)
+    x = np.r_[q, v]
+    a = model.functions["ode"](x, U[-1], pv).full().ravel()[model.nq:]
+    fres = np.max(np.abs(model.functions["mass_matrix"](pv).full() @ a))
+    if fres > force_tol:
+        raise RuntimeError(f"rest_state: not at rest after {duration} s of settling (max unbalanced node force "
+                           f"{fres:.3g} N > force_tol = {force_tol} N); increase duration")
+    _REST_CACHE[key] = x.copy()
+    return x
+
+
+def jump_actuation(model, face=DEFAULT_FACE, torque: float = 50.0, ramp: float = 0.5, hold: float = 1.0):
+    """The standard-jump torque table: 0 → τ on the jumping pair over ``ramp`` s, hold, release to 0."""
+    _check_torque(torque)
+    U = np.zeros((4, model.nu))
+    for k in _pair(model, face):
+        U[1:3, k] = torque
+    t_rel = ramp + hold
+    return PiecewiseLinear([0.0, ramp, t_rel, t_rel], U), t_rel
+
+
+def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float, t_release: float) -> dict:
+    """Scenario figures from a jump result (heights in m, times in s, energies in J)."""
+    ev = {k: res.event(k) for k in ("take-off", "apex", "touch-down")}
+    to, ap, td = ev["take-off"], ev["apex"], ev["touch-down"]
+    zmin = res.q[:, 2::3].min(axis=1)
+    if to is not None:
+        t_end = td["t"] if td is not None else res.t[-1]
+        fl = (res.t >= to["t"]) & (res.t <= t_end)
+        clearance = float(zmin[fl].max()) if fl.any() else 0.0
+    else:
+        clearance = 0.0
+    apex_z = ap["com_z"] if ap is not None else float(res.com[:, 2].max())
+    return {
+        "rest_com_height_m": float(rest_com_z),
+        "apex_com_height_m": float(apex_z),
+        "apex_rise_m": float(apex_z - rest_com_z),
+        "clearance_m": clearance,
+        "flight_time_s": float(td["t"] - to["t"]) if (to is not None and td is not None) else 0.0,
+        "took_off": to is not None,
+        "release_time_s": float(t_release),
+        "events": [{"kind": e["kind"], "t_s": e["t"], "com_z_m": e["com_z"]} for e in res.events],
+        "power_balance_residual_J": res.power_balance_residual_J,
+        "power_balance_relative": res.power_balance_relative,
+        "energy_dissipated_J": {k: float(v[-1]) for k, v in res.dissipated.items()},
+        "motor_work_J": float(res.motor_work[-1].sum()),
+        "n_steps": res.stats.get("n_steps"),
+        "sim_wall_time_s": res.wall_time_s,
+    }
+
+
+def standard_jump(model, params, torque: float = 50.0, face=DEFAULT_FACE, *, mode: str = "compiled",
+                  rtol: float = 1e-6, atol: float = 1e-9, after_release: float = 1.0, progress: bool = False,
+                  x0=None, **kw):
+    """Standard jump (≈ 2.5 s): returns ``(result, metrics)``.  ``x0`` defaults to :func:`rest_state`."""
+    t_wall = time.perf_counter()
+    pv = _pvec(model, params)
+    x0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress) if x0 is None else x0
+    act, t_rel = jump_actuation(model, face, torque)
+    res = simulate(model, pv, x0, act, (0.0, t_rel + after_release), mode=mode, rtol=rtol, atol=atol,
+                   progress=progress, **kw)
+    rest_z = float(res.com[0, 2])
+    m = jump_metrics(model, pv, res, rest_z, t_rel)
+    m.update({"scenario": "standard-jump", "torque_Nm": float(torque), "face": list(face),
+              "wall_time_s": time.perf_counter() - t_wall})
+    return res, m
+
+
+def release_jump(model, params, torque: float = 50.0, face=DEFAULT_FACE, *, mode: str = "compiled",
+                 rtol: float = 1e-6, atol: float = 1e-9, duration: float = 1.0, progress: bool = False, **kw):
+    """Release jump: from rest with τ held on the jumping pair (found by settling), release at t = 0."""
+    t_wall = time.perf_counter()
+    pv = _pvec(model, params)
+    x_rest0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress)
+    rest_z = float(model.functions["com"](x_rest0[:model.nq], x_rest0[model.nq:], pv)[0][2])
+    x0 = rest_state(model, pv, face, torque, mode=mode, progress=progress)
+    res = simulate(model, pv, x0, None, (0.0, duration), mode=mode, rtol=rtol, atol=atol, progress=progress, **kw)
+    m = jump_metrics(model, pv, res, rest_z, 0.0)
+    m.update({"scenario": "release-jump", "torque_Nm": float(torque), "face": list(face),
+              "compressed_com_height_m": float(res.com[0, 2]), "wall_time_s": time.perf_counter() - t_wall})
+    return res, m
+
+
+def settle(model, params, face=DEFAULT_FACE, *, drop_height: float = 0.02, duration: float = 2.0,
+           mode: str = "compiled", rtol: float = 1e-6, atol: float = 1e-9, progress: bool = False, **kw):
+    """Drop from ``drop_height`` (lowest node height, m) onto ``face`` with the real parameters."""
+    t_wall = time.perf_counter()
+    pv = _pvec(model, params)
+    q0 = model.reference_configuration(pv, face=face, height=drop_height)
+    res = simulate(model, pv, np.r_[q0, np.zeros(model.nq)], None, (0.0, duration), mode=mode, rtol=rtol,
+                   atol=atol, progress=progress, **kw)
+    contact = np.where(res.depth[-1] > 0)[0]
+    m = {
+        "scenario": "settle",
+        "rest_com_height_m": float(res.com[-1, 2]),
+        "apex_rise_m": 0.0,
+        "clearance_m": 0.0,
+        "flight_time_s": float(res.event("touch-down")["t"]) if res.event("touch-down") else 0.0,
+        "events": [{"kind": e["kind"], "t_s": e["t"], "com_z_m": e["com_z"]} for e in res.events],
+        "final_kinetic_energy_J": float(res.energy["kinetic"][-1]),
+        "contact_nodes": [int(i) for i in contact],
+        "cables_taut": int(res.cable_taut[-1].sum()),
+        "n_cables": int(res.cable_taut.shape[1]),
+        "drop_height_m": drop_height,
+        "face": list(face),
+        "power_balance_residual_J": res.power_balance_residual_J,
+        "power_balance_relative": res.power_balance_relative,
+        "n_steps": res.stats.get("n_steps"),
+        "wall_time_s": time.perf_counter() - t_wall,
+    }
+    return res, m
+
+
+SCENARIOS = {"settle": settle, "standard-jump": standard_jump, "release-jump": release_jump}
