@@ -56,13 +56,16 @@ __all__ = ["CacheError", "cache_dir", "model_functions", "save_functions", "load
            "cache_entry", "clear_cache", "STATS", "DEFAULT_FLAGS", "LARGE_FLAGS", "DEFAULT_DERIVATIVES"]
 
 #: Bump when the way code is generated or laid out changes (invalidates every cache entry).
-CODEGEN_VERSION = 2
+CODEGEN_VERSION = 3
 #: Compiler flags for ordinary functions (the RHS, energies, ...): cheap to compile, run often.
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
 #: Flags for very large functions (the ODE Jacobian): see docs/compiled.md for the measured trade-off.
 LARGE_FLAGS: tuple[str, ...] = ("-O1",)
 #: A generated function with more SX instructions than this is compiled with ``LARGE_FLAGS``.
 LARGE_INSTRUCTIONS = 50_000
+#: A Jacobian with more instructions than this is split into column blocks of about this size,
+#: each its own translation unit, compiled in parallel (see docs/compiled.md).
+BLOCK_INSTRUCTIONS = 120_000
 #: Derivatives compiled with each function: "jac" (full Jacobian), "fwd" (1 forward), "adj" (1 reverse).
 DEFAULT_DERIVATIVES: dict[str, tuple[str, ...]] = {"ode": ("jac", "fwd", "adj")}
 _DERIVATIVE_KINDS = ("jac", "fwd", "adj")
@@ -194,6 +197,7 @@ def _key_material(model, names, der, flags, large_flags, cc_id) -> dict:
         "flags": list(flags),
         "large_flags": list(large_flags),
         "large_instructions": LARGE_INSTRUCTIONS,
+        "block_instructions": BLOCK_INSTRUCTIONS,
         "platform": f"{sys.platform}-{platform.machine()}",
         "model": model.key(),
         "functions": {n: hashlib.sha256(model.functions[n].serialize().encode()).hexdigest() for n in names},
@@ -396,43 +400,133 @@ class _Progress:
         return False
 
 
-def _generate_units(model, names, der, stem: str, outdir: Path, flags, large_flags):
-    """Write the C sources: one translation unit per very large function (compiled with ``large_flags``)
-    and one for all the rest; returns [(c_file, flags, [function names])]."""
-    small, large = [], []
+def _cse(g: ca.Function) -> ca.Function:
+    """``g`` with common subexpressions merged (``casadi.cse``): the same operations on the same values,
+    so identical results, with about 10 % fewer instructions for the model's functions."""
+    if not g.is_a("SXFunction"):
+        return g
+    ins = g.sx_in()
+    outs = g.call(ins)
+    return ca.Function(g.name(), ins, ca.cse(outs) if outs else outs, g.name_in(), g.name_out())
+
+
+def _jacobian_blocks(f: ca.Function, J: ca.Function, n_blocks: int, stem: str):
+    """Split ``J = f.jacobian()`` into ``n_blocks`` SX Functions of contiguous input columns (balanced by
+    the number of structural non-zeros); returns [(block Function, [(o, i, first column)])] or None."""
+    n_in, n_out = f.n_in(), f.n_out()
+    if any(not f.sparsity_in(i).is_dense() for i in range(n_in)):
+        return None
+    cols = []  # (input, column, weight)
+    for i in range(n_in):
+        w = np.ones(f.nnz_in(i))
+        for o in range(n_out):
+            w += np.diff(np.asarray(J.sparsity_out(o * n_in + i).colind()))
+        cols += [(i, k, float(w[k])) for k in range(f.nnz_in(i))]
+    if len(cols) < n_blocks:
+        return None
+    total = sum(c[2] for c in cols)
+    chunks, cur, acc = [], [], 0.0
+    for i, k, w in cols:
+        cur.append((i, k))
+        acc += w
+        if acc >= total * (len(chunks) + 1) / n_blocks and len(chunks) < n_blocks - 1:
+            chunks.append(cur)
+            cur = []
+    if cur:
+        chunks.append(cur)
+    ins = f.sx_in()
+    outs = f.call(ins)
+    blocks = []
+    for b, chunk in enumerate(chunks):
+        ranges = []  # contiguous (input, first, end) ranges of this chunk
+        for i, k in chunk:
+            if ranges and ranges[-1][0] == i and ranges[-1][2] == k:
+                ranges[-1][2] = k + 1
+            else:
+                ranges.append([i, k, k + 1])
+        exprs, plan = [], []
+        for o in range(n_out):
+            for i, a, e in ranges:
+                exprs.append(ca.jacobian(outs[o], ins[i][a:e]))
+                plan.append((o, i, a))
+        blocks.append((_cse(ca.Function(f"{stem}_jb{b}", ins, exprs)), plan))
+    return blocks
+
+
+def _jacobian_wrapper(J: ca.Function, n_in: int, n_out: int, block_fns, plans) -> ca.Function | None:
+    """``J``'s signature assembled from the (external) block Functions; None if a sparsity differs."""
+    mx = J.mx_in()
+    parts: dict = {}
+    for fb, plan in zip(block_fns, plans):
+        res = fb.call(mx[:n_in])
+        for r, (o, i, a) in zip(res, plan):
+            parts.setdefault((o, i), []).append((a, r))
+    outs = []
+    for o in range(n_out):
+        for i in range(n_in):
+            sp = J.sparsity_out(o * n_in + i)
+            ps = [r for _, r in sorted(parts.get((o, i), []), key=lambda t: t[0])]
+            M = ca.horzcat(*ps) if ps else ca.MX(sp.size1(), sp.size2())
+            if M.sparsity() != sp:
+                return None
+            outs.append(M)
+    return ca.Function(J.name(), mx, outs, J.name_in(), J.name_out())
+
+
+def _plan_units(model, names, der, stem: str, flags, large_flags):
+    """Decide what goes into which translation unit.
+
+    Returns (units, splits, counts): units = [(c_file, flags, [Functions])] for ordinary functions (one
+    unit) and very large ones (one unit each, ``large_flags``, ``avoid_stack``); splits = [(f, J, blocks)]
+    for Jacobians larger than ``BLOCK_INSTRUCTIONS``, compiled as column blocks (one unit each, in parallel)
+    plus a small wrapper with ``J``'s signature; counts = instructions per generated function.
+    """
+    small, large, splits = [], [], []
     for n in names:
         f = model.functions[n]
         group = [f]
         kinds = der.get(n, ())
         if "jac" in kinds:
-            group.append(f.jacobian())
+            J = f.jacobian()
+            nb = int(np.ceil(J.n_instructions() / BLOCK_INSTRUCTIONS))
+            blocks = _jacobian_blocks(f, J, nb, f"{stem}_{len(splits)}") if nb >= 2 else None
+            if blocks:
+                splits.append((f, J, blocks))
+            else:
+                group.append(J)
         if "fwd" in kinds:
             group.append(f.forward(1))
         if "adj" in kinds:
             group.append(f.reverse(1))
         for g in group:
+            g = _cse(g)
             (large if g.n_instructions() > LARGE_INSTRUCTIONS else small).append(g)
     counts = {g.name(): int(g.n_instructions()) for g in small + large}
+    for f, J, blocks in splits:
+        counts[J.name()] = int(sum(b.n_instructions() for b, _ in blocks))
     units = []
-    for k, (fs, fl) in enumerate([(small, flags)] + [([g], large_flags) for g in large]):
-        if not fs:
-            continue
-        cname = f"{stem}_{k}.c"
-        opts = {"with_header": False}
-        if k > 0:  # very large: work vector instead of locals (gcc -O1 needs 1.8 GB instead of 9 GB)
-            opts["avoid_stack"] = True
-        cg = ca.CodeGenerator(cname, opts)
-        for g in fs:
-            cg.add(g)
-        cg.generate(str(outdir) + os.sep)
-        units.append((cname, tuple(fl), [g.name() for g in fs]))
-    return units, counts
+    if small:
+        units.append((f"{stem}_0.c", tuple(flags), small, False))
+    for k, g in enumerate(large):
+        units.append((f"{stem}_L{k}.c", tuple(large_flags), [g], True))
+    for s, (_, _, blocks) in enumerate(splits):
+        for b, (fb, _) in enumerate(blocks):
+            units.append((f"{stem}_S{s}b{b}.c", tuple(large_flags), [fb], True))
+    return units, splits, counts
 
 
-def _compile_units(cc: str, units, workdir: Path, lib_name: str, jobs: int) -> dict:
-    """Compile the translation units (in parallel, ``jobs`` at a time) and link them into one library;
-    returns the wall seconds per unit."""
-    objs = []
+def _write_unit(outdir: Path, cname: str, fs, avoid_stack: bool) -> None:
+    opts = {"with_header": False}
+    if avoid_stack:  # very large: work vector instead of locals (gcc -O1 needs 1.8 GB instead of 9 GB)
+        opts["avoid_stack"] = True
+    cg = ca.CodeGenerator(cname, opts)
+    for g in fs:
+        cg.add(g)
+    cg.generate(str(outdir) + os.sep)
+
+
+def _compile_objects(cc: str, units, workdir: Path, jobs: int) -> dict:
+    """Compile translation units to objects, ``jobs`` at a time; returns the wall seconds per unit."""
     errors: list[BaseException] = []
     seconds: dict[str, float] = {}
 
@@ -445,8 +539,8 @@ def _compile_units(cc: str, units, workdir: Path, lib_name: str, jobs: int) -> d
         seconds[cfile] = round(time.perf_counter() - t0, 3)
 
     threads: list[threading.Thread] = []
-    for cfile, fl, _ in units:
-        objs.append(cfile[:-2] + ".o")
+    # biggest first, so that the long ones do not end up last on one core
+    for cfile, fl in sorted(units, key=lambda u: -(workdir / u[0]).stat().st_size):
         while sum(t.is_alive() for t in threads) >= jobs:
             time.sleep(0.05)
         t = threading.Thread(target=one, args=(cfile, fl))
@@ -456,8 +550,42 @@ def _compile_units(cc: str, units, workdir: Path, lib_name: str, jobs: int) -> d
         t.join()
     if errors:
         raise errors[0]
-    _run_compiler([cc, "-shared", *objs, "-o", lib_name, "-lm"], workdir)
     return seconds
+
+
+def _compile_library(cc: str, units, splits, workdir: Path, stem: str, lib_name: str, flags, jobs: int):
+    """Compile every unit, assemble split Jacobians, link one library; returns [(c, flags, names, s)]."""
+    seconds = _compile_objects(cc, [(c, fl) for c, fl, _, _ in units], workdir, jobs)
+    done = [(c, fl, [g.name() for g in fs], seconds.get(c)) for c, fl, fs, _ in units]
+    objs = [c[:-2] + ".o" for c, _, _, _ in units]
+    if splits:
+        # the blocks as externals (from a temporary library) so that the wrapper's generated code calls
+        # them by symbol; the final link resolves those symbols inside the one library
+        block_names = {fb.name() for _, _, blocks in splits for fb, _ in blocks}
+        block_objs = [c[:-2] + ".o" for c, _, fs, _ in units if fs[0].name() in block_names]
+        tmp_lib = workdir / f"{stem}_blocks_tmp.so"
+        _run_compiler([cc, "-shared", *block_objs, "-o", tmp_lib.name, "-lm"], workdir)
+        imp = ca.Importer(str(tmp_lib), "dll")
+        wrappers = []
+        for f, J, blocks in splits:
+            exts = [ca.external(fb.name(), imp) for fb, _ in blocks]
+            W = _jacobian_wrapper(J, f.n_in(), f.n_out(), exts, [p for _, p in blocks])
+            if W is None:
+                raise CacheError(f"internal error: the column blocks of {J.name()} do not reassemble to its "
+                                 f"sparsity")
+            wrappers.append(W)
+        wname = f"{stem}_W.c"
+        _write_unit(workdir, wname, wrappers, False)
+        t0 = time.perf_counter()
+        _run_compiler([cc, *flags, "-fPIC", "-c", wname, "-o", wname[:-2] + ".o"], workdir)
+        done.append((wname, tuple(flags), [w.name() for w in wrappers], round(time.perf_counter() - t0, 3)))
+        objs.append(wname[:-2] + ".o")
+        del imp, exts, wrappers
+        tmp_lib.unlink(missing_ok=True)
+    _run_compiler([cc, "-shared", *objs, "-o", lib_name, "-lm"], workdir)
+    for o in objs:
+        (workdir / o).unlink(missing_ok=True)
+    return done
 
 
 def _write_json(path: Path, data) -> None:
@@ -502,24 +630,25 @@ def _build(model, names, der, root: Path, key: str, material: dict, flags, large
         stem = f"el_{key[:12]}"
         lib_name = f"{stem}_{uuid.uuid4().hex[:8]}.so"
         t0 = time.perf_counter()
-        units, counts = _generate_units(model, names, der, stem, tmp, flags, large_flags)
+        units, splits, counts = _plan_units(model, names, der, stem, flags, large_flags)
+        for c, _, fs, avoid in units:
+            _write_unit(tmp, c, fs, avoid)
         t_gen = time.perf_counter() - t0
-        size = sum((tmp / c).stat().st_size for c, _, _ in units)
-        text = (f"{_describe(model, names, der)} ({size / 1e6:.1f} MB of C, {len(units)} unit"
+        size = sum((tmp / c).stat().st_size for c, _, _, _ in units)
+        n_large = sum(1 for u in units if u[3])
+        text = (f"{_describe(model, names, der)} ({size / 1e6:.1f} MB of C in {len(units)} unit"
                 f"{'s' if len(units) > 1 else ''}, {Path(cc).name} {' '.join(flags)}"
-                f"{'/' + ' '.join(large_flags) if len(units) > 1 else ''})")
+                f"{f' and {n_large} with ' + ' '.join(large_flags) if n_large else ''}, {jobs} in parallel)")
         t1 = time.perf_counter()
         with _Progress(progress, text):
-            unit_s = _compile_units(cc, units, tmp, lib_name, jobs)
+            done = _compile_library(cc, units, splits, tmp, stem, lib_name, flags, jobs)
         t_cc = time.perf_counter() - t1
-        for c, _, _ in units:
-            (tmp / (c[:-2] + ".o")).unlink(missing_ok=True)
         manifest = {
             "key": key, "key_material": material, "library": lib_name,
             "library_sha256": _sha256_file(tmp / lib_name),
             "sources": {c: {"sha256": _sha256_file(tmp / c), "flags": list(fl), "functions": fs,
-                            "bytes": (tmp / c).stat().st_size, "compile_s": unit_s.get(c)}
-                        for c, fl, fs in units},
+                            "bytes": (tmp / c).stat().st_size, "compile_s": sec}
+                        for c, fl, fs, sec in done},
             "instructions": counts, "functions": names, "derivatives": {n: list(k) for n, k in der.items()},
             "codegen_s": round(t_gen, 3), "compile_s": round(t_cc, 3),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

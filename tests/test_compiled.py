@@ -33,9 +33,10 @@ def _close(a, b, tol=TOL):
 
 
 def _states(model, pv, n, seed):
-    """Random states around the reference configuration (1 cm node noise, 0.5 m/s velocities)."""
+    """Random states around the reference configuration of the optimal preset (1 cm node noise, 0.5 m/s
+    velocities); ``pv`` may be a perturbed parameter vector that the functions are then evaluated with."""
     rng = np.random.default_rng(seed)
-    q0 = model.reference_configuration(pv)
+    q0 = model.reference_configuration(model.parameters(et.preset("optimal")))
     for _ in range(n):
         q = q0 + rng.normal(scale=0.01, size=q0.size)
         v = rng.normal(scale=0.5, size=model.nq)
@@ -507,3 +508,23 @@ def test_stale_build_directories_are_removed(prism_model, tmp_path):
     C.model_functions(prism_model, names=["com"], derivatives={}, cache=tmp_path, progress=False)
     assert not stale.exists()  # left by a killed process
     assert fresh.exists()  # may be another process's build in progress
+
+
+def test_jacobian_split_into_column_blocks_agrees(prism_model, tmp_path, monkeypatch):
+    """Large Jacobians are compiled as column blocks (parallel translation units) behind a wrapper with
+    the jac_ode signature; forced here on the small model by lowering the block size."""
+    monkeypatch.setattr(C, "BLOCK_INSTRUCTIONS", 5_000)
+    fns = C.model_functions(prism_model, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path,
+                            progress=False)
+    man = C.cache_entry(prism_model, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
+    blocks = [c for c, u in man["sources"].items() if any("_jb" in f for f in u["functions"])]
+    assert len(blocks) >= 3, man["sources"]
+    Jc, Ji = fns["ode"].jacobian(), prism_model["ode"].jacobian()
+    assert Jc.name() == "jac_ode" and Jc.is_a("External")
+    pv = _perturbed_params(prism_model, 18)
+    for q, v, u in _states(prism_model, pv, 3, seed=19):
+        x = np.r_[q, v]
+        xd = prism_model["ode"](x, u, pv)
+        for g, w in zip(Jc(x, u, pv, xd), Ji(x, u, pv, xd)):
+            assert g.sparsity() == w.sparsity()
+            _close(g.full(), w.full())
