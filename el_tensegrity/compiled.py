@@ -56,9 +56,9 @@ __all__ = ["CacheError", "cache_dir", "model_functions", "save_functions", "load
            "cache_entry", "clear_cache", "STATS", "DEFAULT_FLAGS", "LARGE_FLAGS", "DEFAULT_DERIVATIVES"]
 
 #: Bump when the way code is generated or laid out changes (invalidates every cache entry).
-CODEGEN_VERSION = 3
+CODEGEN_VERSION = 4
 #: Compiler flags for ordinary functions (the RHS, energies, ...): cheap to compile, run often.
-DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
+DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)
 #: Flags for very large functions (the ODE Jacobian): see docs/compiled.md for the measured trade-off.
 LARGE_FLAGS: tuple[str, ...] = ("-O1",)
 #: A generated function with more SX instructions than this is compiled with ``LARGE_FLAGS``.
@@ -411,62 +411,46 @@ def _cse(g: ca.Function) -> ca.Function:
 
 
 def _jacobian_blocks(f: ca.Function, J: ca.Function, n_blocks: int, stem: str):
-    """Split ``J = f.jacobian()`` into ``n_blocks`` SX Functions of contiguous input columns (balanced by
-    the number of structural non-zeros); returns [(block Function, [(o, i, first column)])] or None."""
-    n_in, n_out = f.n_in(), f.n_out()
-    if any(not f.sparsity_in(i).is_dense() for i in range(n_in)):
+    """Split ``J = f.jacobian()`` into ``n_blocks`` SX Functions, block ``b`` holding the input columns
+    ``b, b + n_blocks, b + 2·n_blocks, …`` of all inputs stacked.
+
+    Interleaving spreads the expensive columns (end-node positions) evenly: for the icosahedron's
+    ``jac_ode`` (226 k instructions) two blocks have 121 k and 123 k, three 84–86 k.  Each block also
+    recomputes the primal sweep (~10 k).  Returns [(block Function, column indices)] or None.
+    """
+    n_in = f.n_in()
+    if n_blocks < 2 or any(not f.sparsity_in(i).is_dense() for i in range(n_in)):
         return None
-    cols = []  # (input, column, weight)
-    for i in range(n_in):
-        w = np.ones(f.nnz_in(i))
-        for o in range(n_out):
-            w += np.diff(np.asarray(J.sparsity_out(o * n_in + i).colind()))
-        cols += [(i, k, float(w[k])) for k in range(f.nnz_in(i))]
-    if len(cols) < n_blocks:
-        return None
-    total = sum(c[2] for c in cols)
-    chunks, cur, acc = [], [], 0.0
-    for i, k, w in cols:
-        cur.append((i, k))
-        acc += w
-        if acc >= total * (len(chunks) + 1) / n_blocks and len(chunks) < n_blocks - 1:
-            chunks.append(cur)
-            cur = []
-    if cur:
-        chunks.append(cur)
     ins = f.sx_in()
     outs = f.call(ins)
+    stacked = ca.vertcat(*ins)
+    n = stacked.numel()
+    if n < 2 * n_blocks:
+        return None
     blocks = []
-    for b, chunk in enumerate(chunks):
-        ranges = []  # contiguous (input, first, end) ranges of this chunk
-        for i, k in chunk:
-            if ranges and ranges[-1][0] == i and ranges[-1][2] == k:
-                ranges[-1][2] = k + 1
-            else:
-                ranges.append([i, k, k + 1])
-        exprs, plan = [], []
-        for o in range(n_out):
-            for i, a, e in ranges:
-                exprs.append(ca.jacobian(outs[o], ins[i][a:e]))
-                plan.append((o, i, a))
-        blocks.append((_cse(ca.Function(f"{stem}_jb{b}", ins, exprs)), plan))
+    for b in range(n_blocks):
+        idx = list(range(b, n, n_blocks))
+        fb = ca.Function(f"{stem}_jb{b}", ins, [ca.jacobian(o, stacked[idx]) for o in outs])
+        blocks.append((_cse(fb), idx))
     return blocks
 
 
-def _jacobian_wrapper(J: ca.Function, n_in: int, n_out: int, block_fns, plans) -> ca.Function | None:
-    """``J``'s signature assembled from the (external) block Functions; None if a sparsity differs."""
+def _jacobian_wrapper(J: ca.Function, f: ca.Function, block_fns, plans) -> ca.Function | None:
+    """``J``'s signature (MX) assembled from the (external) block Functions; None if a sparsity differs."""
+    n_in, n_out = f.n_in(), f.n_out()
     mx = J.mx_in()
-    parts: dict = {}
-    for fb, plan in zip(block_fns, plans):
-        res = fb.call(mx[:n_in])
-        for r, (o, i, a) in zip(res, plan):
-            parts.setdefault((o, i), []).append((a, r))
+    res = [fb.call(mx[:n_in]) for fb in block_fns]
+    order = [c for idx in plans for c in idx]  # column of the stacked inputs at each position
+    pos = np.empty(len(order), dtype=int)
+    pos[order] = np.arange(len(order))
+    offsets = np.r_[0, np.cumsum([f.nnz_in(i) for i in range(n_in)])].astype(int).tolist()
     outs = []
     for o in range(n_out):
+        stacked = ca.horzcat(*[r[o] for r in res])[:, pos.tolist()]
+        parts = ca.horzsplit(stacked, offsets)
         for i in range(n_in):
             sp = J.sparsity_out(o * n_in + i)
-            ps = [r for _, r in sorted(parts.get((o, i), []), key=lambda t: t[0])]
-            M = ca.horzcat(*ps) if ps else ca.MX(sp.size1(), sp.size2())
+            M = parts[i]
             if M.sparsity() != sp:
                 return None
             outs.append(M)
@@ -489,7 +473,7 @@ def _plan_units(model, names, der, stem: str, flags, large_flags):
         if "jac" in kinds:
             J = f.jacobian()
             nb = int(np.ceil(J.n_instructions() / BLOCK_INSTRUCTIONS))
-            blocks = _jacobian_blocks(f, J, nb, f"{stem}_{len(splits)}") if nb >= 2 else None
+            blocks = _jacobian_blocks(f, J, nb, f"{stem}_{len(splits)}")
             if blocks:
                 splits.append((f, J, blocks))
             else:
@@ -569,7 +553,7 @@ def _compile_library(cc: str, units, splits, workdir: Path, stem: str, lib_name:
         wrappers = []
         for f, J, blocks in splits:
             exts = [ca.external(fb.name(), imp) for fb, _ in blocks]
-            W = _jacobian_wrapper(J, f.n_in(), f.n_out(), exts, [p for _, p in blocks])
+            W = _jacobian_wrapper(J, f, exts, [p for _, p in blocks])
             if W is None:
                 raise CacheError(f"internal error: the column blocks of {J.name()} do not reassemble to its "
                                  f"sparsity")

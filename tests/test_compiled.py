@@ -315,7 +315,7 @@ def test_different_models_get_different_keys():
     m = models["jointed"]
     assert C.cache_key(m, ["ode", "energy"]) != keys["jointed"]
     assert C.cache_key(m, ["ode"], derivatives={}) != keys["jointed"]
-    assert C.cache_key(m, ["ode"], flags=("-O1",)) != keys["jointed"]
+    assert C.cache_key(m, ["ode"], flags=("-O2",)) != keys["jointed"]
 
 
 def _entry(cache: Path) -> Path:
