@@ -24,8 +24,13 @@ Layout (``cache_dir()`` = ``$EL_TENSEGRITY_CACHE``, else ``$XDG_CACHE_HOME/el_te
 
     <cache_dir>/lib-v1/<key[:32]>/manifest.json      key material, file names, SHA-256 of .so and .c
                                   el_<key[:12]>_<build>.so  (unique per build: never dlopen-ed stale)
-                                  el_<key[:12]>_*.c   the generated source (for inspection)
+                                  el_<key[:12]>_*.c   the generated sources (for inspection)
     <cache_dir>/lib-v1/tmp-*      builds in progress (renamed into place when complete)
+
+Translation units: one for the ordinary functions (``DEFAULT_FLAGS``), one per very large function
+(``LARGE_FLAGS``, CasADi's ``avoid_stack``), and Jacobians above ``BLOCK_INSTRUCTIONS`` as interleaved
+column blocks (one unit each) behind a small wrapper with the ``jac_<name>`` signature; the units
+compile in parallel and are linked into one library.
 
 A build happens in a temporary directory next to the entry and is renamed into place in one ``rename``
 (atomic on POSIX), so a reader never sees a half-written entry and two processes building the same model
