@@ -528,3 +528,25 @@ def test_jacobian_split_into_column_blocks_agrees(prism_model, tmp_path, monkeyp
         for g, w in zip(Jc(x, u, pv, xd), Ji(x, u, pv, xd)):
             assert g.sparsity() == w.sparsity()
             _close(g.full(), w.full())
+
+
+@pytest.mark.slow
+def test_ground_model_split_jacobian_agrees(tmp_path):
+    """The model with ground contact: its ode Jacobian (~580 k instructions) is compiled as several
+    column blocks; it must equal the interpreted Jacobian, also with nodes in contact."""
+    m = et.build_model(et.icosahedron(), "jointed", ground=True)
+    fns = C.model_functions(m, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path, progress=False)
+    man = C.cache_entry(m, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
+    assert sum(any("_jb" in f for f in u["functions"]) for u in man["sources"].values()) >= 3
+    pv = m.parameters(et.preset("optimal"))
+    rng = np.random.default_rng(20)
+    q0 = m.reference_configuration(pv, face=(0, 2, 5), height=-0.002)  # resting face pressed 2 mm in
+    Jc, Ji = fns["ode"].jacobian(), m["ode"].jacobian()
+    for _ in range(3):
+        q = q0 + rng.normal(scale=1e-3, size=m.nq)
+        x, u = np.r_[q, rng.normal(scale=0.3, size=m.nq)], rng.normal(size=m.nu)
+        assert np.max(m["contact"](q, x[m.nq:], pv)[0].full()) > 0  # some node is in contact
+        xd = m["ode"](x, u, pv)
+        _close(fns["ode"](x, u, pv).full(), xd.full())
+        for g, w in zip(Jc(x, u, pv, xd), Ji(x, u, pv, xd)):
+            _close(g.full(), w.full())
