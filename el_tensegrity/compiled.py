@@ -625,9 +625,13 @@ def _build(model, names, der, root: Path, key: str, material: dict, flags, large
         t_gen = time.perf_counter() - t0
         size = sum((tmp / c).stat().st_size for c, _, _, _ in units)
         n_large = sum(1 for u in units if u[3])
+        large_txt = ""
+        if n_large:
+            large_txt = f", {n_large} large with avoid_stack" + (
+                f" and {' '.join(large_flags)}" if tuple(large_flags) != tuple(flags) else "")
         text = (f"{_describe(model, names, der)} ({size / 1e6:.1f} MB of C in {len(units)} unit"
-                f"{'s' if len(units) > 1 else ''}, {Path(cc).name} {' '.join(flags)}"
-                f"{f' and {n_large} with ' + ' '.join(large_flags) if n_large else ''}, {jobs} in parallel)")
+                f"{'s' if len(units) > 1 else ''}{large_txt}, {Path(cc).name} {' '.join(flags)}, "
+                f"{min(jobs, len(units))} in parallel)")
         t1 = time.perf_counter()
         with _Progress(progress, text):
             done = _compile_library(cc, units, splits, tmp, stem, lib_name, flags, jobs)
