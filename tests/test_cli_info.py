@@ -79,12 +79,16 @@ def test_parameter_docs_are_current():
 
 
 def test_cache_command(tmp_path, monkeypatch, capsys):
+    from el_tensegrity.compiled import _root
+
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path / "c"))
-    (tmp_path / "c" / "entry1").mkdir(parents=True)
-    (tmp_path / "c" / "entry1" / "lib.so").write_bytes(b"x" * 1000)
+    root = _root(None)
+    assert str(root).startswith(str(tmp_path / "c"))
+    (root / "entry1").mkdir(parents=True)
+    (root / "entry1" / "lib.so").write_bytes(b"x" * 1000)
     assert main(["cache"]) == 0
     out = capsys.readouterr().out
-    assert str(tmp_path / "c") in out and "entry1" in out and "1 entries" in out
+    assert str(root) in out and "entry1" in out and "1 entries" in out
     assert main(["cache", "clear"]) == 0
     assert "removed 1 cache entry" in capsys.readouterr().out
-    assert not any((tmp_path / "c").iterdir())
+    assert not any(root.iterdir())

@@ -15,9 +15,9 @@ def _size(path) -> int:
 
 
 def run(args) -> int:
-    from ..compiled import cache_dir, clear_cache
+    from ..compiled import _root, clear_cache
 
-    root = cache_dir()
+    root = _root(None)  # the user cache directory / the current layout version
     if args.action == "clear":
         n = clear_cache()
         print(f"removed {n} cache entr{'y' if n == 1 else 'ies'} from {root}")
