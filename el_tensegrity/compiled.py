@@ -57,6 +57,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .atomic import atomic_path
+
 __all__ = ["CacheError", "cache_dir", "model_functions", "save_functions", "load_functions", "cache_key",
            "cache_entry", "clear_cache", "STATS", "DEFAULT_FLAGS", "LARGE_FLAGS", "DEFAULT_DERIVATIVES"]
 
@@ -777,17 +779,8 @@ def save_functions(fns: dict, path) -> list[Path]:
         if not name or os.sep in name or name.startswith("."):
             raise ValueError(f"function name {name!r} is not allowed as a file name")
         target = path / f"{name}.casadi"
-        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=path)
-        os.close(fd)
-        try:
-            f.save(tmp)
-            with open(tmp, "rb") as fh:
-                os.fsync(fh.fileno())
-            os.replace(tmp, target)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_path(target) as tmp:
+            f.save(str(tmp))
         out.append(target)
     return out
 

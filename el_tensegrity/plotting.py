@@ -56,17 +56,7 @@ def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | No
 
 def save_figure_atomic(fig, path, dpi: int = 130) -> None:
     """``fig.savefig`` to a temporary file in the target folder, then rename: no half-written PNGs."""
-    import os
-    import tempfile
-    from pathlib import Path
+    from .atomic import atomic_path
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)

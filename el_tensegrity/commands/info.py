@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 from ._common import add_params_arguments, load_params, write_json_atomic
 
 NAME = "info"
