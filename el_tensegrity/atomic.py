@@ -14,7 +14,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic", "write_json_atomic"]
+__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic", "write_json_atomic", "jsonable"]
 
 
 def _fsync_dir(directory: Path) -> None:
@@ -71,7 +71,29 @@ def write_bytes_atomic(path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def jsonable(v):
+    """Plain-JSON form of ``v``: numpy scalars/arrays to Python, tuples to lists, non-finite floats to None
+    (JSON has no NaN or inf: a missing value is ``null``, never an invalid file)."""
+    import math
+
+    import numpy as np
+
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(float(v)) else None
+    if isinstance(v, np.ndarray):
+        return [jsonable(x) for x in v.tolist()]
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    return v
+
+
 def write_json_atomic(path, data, **kw) -> None:
-    """``data`` as indented, key-sorted JSON (NaN is refused: JSON has none)."""
-    text = json.dumps(data, indent=2, sort_keys=True, allow_nan=False, **kw) + "\n"
+    """``data`` as indented, key-sorted JSON; see :func:`jsonable` for NaN and numpy values."""
+    text = json.dumps(jsonable(data), indent=2, sort_keys=True, allow_nan=False, **kw) + "\n"
     write_text_atomic(path, text)

@@ -29,10 +29,11 @@ def test_failure_keeps_old_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["a.json"]
 
 
-def test_json_refuses_nan(tmp_path):
-    with pytest.raises(ValueError):
-        write_json_atomic(tmp_path / "n.json", {"x": float("nan")})
-    assert not list(tmp_path.iterdir())
+def test_json_writes_nan_as_null(tmp_path):
+    import numpy as np
+
+    write_json_atomic(tmp_path / "n.json", {"x": float("nan"), "y": np.float64(2.5), "z": np.array([1, np.inf])})
+    assert json.loads((tmp_path / "n.json").read_text()) == {"x": None, "y": 2.5, "z": [1.0, None]}
 
 
 def test_creates_parent_folders(tmp_path):
