@@ -35,7 +35,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .atomic import atomic_path
+from .atomic import atomic_path, jsonable as _jsonable
 from .params import FIELD_RULES, ParameterError, Params, preset
 from .statics import DEFAULT_FACE, StaticsError, formfind, get_solver
 
@@ -171,22 +171,6 @@ def _atomic_write(path: Path, write: Callable[[Any], None], binary: bool = False
     with atomic_path(path) as tmp:
         with open(tmp, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
             write(fh)
-
-
-def _jsonable(v):
-    if isinstance(v, (np.floating, float)):
-        return None if not math.isfinite(float(v)) else float(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, np.ndarray):
-        return [_jsonable(x) for x in v.tolist()]
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    return v
 
 
 @dataclass
