@@ -1,0 +1,140 @@
+"""simulate(): power balance with everything active, actuation tables, failure reporting, events, scenarios."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import el_tensegrity as et
+from el_tensegrity.model import DISSIPATION_TERMS, build_model
+from el_tensegrity.simulation import (PiecewiseLinear, PowerBalanceWarning, SimulationError, piecewise_constant,
+                                      simulate)
+
+
+@pytest.fixture(scope="module")
+def leg_prism():
+    """One jointed leg with ground: joint spring/damping, motor, ground contact and friction; small and fast.
+    (Cable and roll damping are exercised with everything else by the slow standard-jump test.)"""
+    from el_tensegrity.fixtures import single_leg
+
+    return build_model(single_leg(0.25), "jointed", ground=True)
+
+
+def test_piecewise_linear_values_and_jumps():
+    pl = PiecewiseLinear([0.0, 1.0, 2.0, 2.0], np.array([[0.0], [10.0], [10.0], [0.0]]))
+    assert pl(0.5)[0] == pytest.approx(5.0)
+    assert pl(2.0, "left")[0] == 10.0 and pl(2.0, "right")[0] == 0.0
+    assert pl(-1.0)[0] == 0.0 and pl(5.0)[0] == 0.0
+    zoh = piecewise_constant([0.0, 1.0], [[1.0], [3.0]])
+    assert zoh(0.99)[0] == 1.0 and zoh(1.0)[0] == 3.0
+    with pytest.raises(ValueError, match="non-decreasing"):
+        PiecewiseLinear([1.0, 0.0], [[0.0], [1.0]])
+
+
+def test_power_balance_with_damping_contact_friction_and_motors(leg_prism, optimal):
+    m = leg_prism
+    pv = m.parameters(optimal.replace(attached_mass_kg=0.2))
+    q0 = m.reference_configuration(pv, height=0.01)
+    v0 = np.tile([0.3, 0.1, 0.0], m.n_nodes)  # sliding on landing: friction active
+    act = PiecewiseLinear([0.0, 0.1, 0.2, 0.2], np.array([[0.0], [3.0], [3.0], [0.0]]))
+    r = simulate(m, pv, np.r_[q0, v0], act, (0.0, 0.3), mode="interpreted", rtol=1e-9, atol=1e-12)
+    for k in ("joint_damping", "ground_damping", "friction"):
+        assert r.dissipated[k][-1] > 1e-4 * r.energy_scale, k  # every mechanism really active
+    assert np.all(np.diff(r.dissipated_total) >= -1e-12)  # dissipation is non-negative
+    assert np.abs(r.motor_work[-1]).sum() > 1e-3
+    assert r.power_balance_relative <= 1e-6
+    assert set(r.dissipated) == set(DISSIPATION_TERMS)
+    # dense output fields exist with the right shapes
+    N = r.t.size
+    assert r.q.shape == (N, m.nq) and r.lam.shape == (N, m.n_constraints)
+    assert r.cable_tension.shape == (N, m.topology.n_cables) and r.normal_force.shape == (N, m.n_nodes)
+    assert r.joint_angles.shape == (N, 1) and r.com.shape == (N, 3)
+
+
+def test_power_balance_warning_is_loud(leg_prism, optimal):
+    m = leg_prism
+    pv = m.parameters(optimal)
+    q0 = m.reference_configuration(pv, height=0.01)
+    with pytest.warns(PowerBalanceWarning, match="POWER BALANCE"):
+        simulate(m, pv, np.r_[q0, np.zeros(m.nq)], None, (0.0, 0.1), mode="interpreted", rtol=1e-2, atol=1e-2,
+                 power_tol=1e-12)
+
+
+def test_controller_callable_matches_equivalent_table(leg_prism, optimal):
+    m = leg_prism
+    pv = m.parameters(optimal)
+    q0 = m.reference_configuration(pv, height=0.0)
+    x0 = np.r_[q0, np.zeros(m.nq)]
+    ctrl = lambda t, q, v: np.array([1.0]) * (t >= 0.02)  # noqa: E731
+    r1 = simulate(m, pv, x0, ctrl, (0.0, 0.04), mode="interpreted", control_dt=0.01, rtol=1e-9, atol=1e-12)
+    r2 = simulate(m, pv, x0, piecewise_constant([0.0, 0.02], [[0.0], [1.0]]), (0.0, 0.04),
+                  mode="interpreted", rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(r1.x[-1] - r2.x[-1])) < 1e-7
+
+
+def test_failed_integration_raises_with_time_reason_and_state(leg_prism, optimal):
+    m = leg_prism
+    pv = m.parameters(optimal)
+    q0 = m.reference_configuration(pv, height=0.01)
+    with pytest.raises(SimulationError) as ei:
+        simulate(m, pv, np.r_[q0, np.zeros(m.nq)], None, (0.0, 0.5), mode="interpreted", max_num_steps=20)
+    e = ei.value
+    assert 0 < e.t_fail <= 0.5 and "IDA" in e.reason
+    assert e.x_last.shape == (m.nx,) and np.all(np.isfinite(e.x_last))
+    assert "t =" in str(e)
+
+
+def test_bad_inputs_name_the_parameter(leg_prism, optimal):
+    m = leg_prism
+    pv = m.parameters(optimal)
+    x0 = np.r_[m.reference_configuration(pv), np.zeros(m.nq)]
+    with pytest.raises(ValueError, match="t_span"):
+        simulate(m, pv, x0, None, (1.0, 0.0))
+    with pytest.raises(ValueError, match="rtol"):
+        simulate(m, pv, x0, None, (0.0, 1.0), rtol=-1)
+    with pytest.raises(ValueError, match="stop_at"):
+        simulate(m, pv, x0, None, (0.0, 1.0), stop_at="landing")
+    with pytest.raises(ValueError, match="x0"):
+        simulate(m, pv, x0[:-1], None, (0.0, 1.0))
+    with pytest.raises(ValueError, match="motors"):
+        simulate(m, pv, x0, PiecewiseLinear([0.0], [[1.0, 2.0, 3.0]]), (0.0, 1.0))
+
+
+def test_stop_at_touch_down(optimal):
+    from el_tensegrity.fixtures import single_bar
+
+    m = build_model(single_bar(0.3), "jointed", ground=True)
+    pv = m.parameters(optimal)
+    x0 = np.r_[0.0, 0, 0.02, 0.3, 0, 0.02, np.zeros(6)]
+    r = simulate(m, pv, x0, None, (0.0, 1.0), mode="interpreted", stop_at="touch-down", rtol=1e-9, atol=1e-12)
+    assert r.t[-1] == pytest.approx(np.sqrt(2 * 0.02 / optimal.gravity_m_s2), rel=1e-4)
+    assert [e["kind"] for e in r.events] == ["touch-down"]
+
+
+# ---------------------------------------------------------------------------------------------- the robot
+@pytest.fixture(scope="module")
+def robot_ground():
+    return build_model(et.icosahedron(), "jointed", ground=True)
+
+
+@pytest.mark.slow
+def test_standard_jump_event_order_and_power_balance(robot_ground, optimal):
+    from el_tensegrity.scenarios import standard_jump
+
+    res, m = standard_jump(robot_ground, optimal)
+    kinds = [e["kind"] for e in res.events]
+    assert kinds[:3] == ["take-off", "apex", "touch-down"]
+    assert res.event("take-off")["t"] > 1.5  # after release
+    assert m["apex_rise_m"] > 0.05 and m["flight_time_s"] > 0.1 and m["clearance_m"] > 0
+    assert m["power_balance_relative"] < 1e-5
+
+
+@pytest.mark.slow
+def test_optimal_robot_dropped_from_2cm_settles_with_every_cable_taut(robot_ground, optimal):
+    from el_tensegrity.scenarios import settle
+
+    res, m = settle(robot_ground, optimal, drop_height=0.02, duration=3.0)
+    assert m["cables_taut"] == m["n_cables"] == 24
+    assert set(m["contact_nodes"]) == {0, 2, 5}  # resting on the face it was dropped on
+    assert m["final_kinetic_energy_J"] < 1e-3
+    assert res.event("touch-down") is not None
