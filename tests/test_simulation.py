@@ -138,3 +138,26 @@ def test_optimal_robot_dropped_from_2cm_settles_with_every_cable_taut(robot_grou
     assert set(m["contact_nodes"]) == {0, 2, 5}  # resting on the face it was dropped on
     assert m["final_kinetic_energy_J"] < 1e-3
     assert res.event("touch-down") is not None
+
+
+# ---------------------------------------------------------------------------------------------- NumPy oracle
+@pytest.mark.parametrize("radius", [None, 0.04])
+def test_numpy_reference_agrees_with_casadi_accelerations(robot_ground, optimal, radius):
+    """The hand-written NumPy model (complex-step angle gradients) and the AD model agree to 1e-9.
+
+    ``radius = 0.04`` m makes many half-bar cylinders overlap, so member contact is exercised too."""
+    from el_tensegrity.fixtures import perturbed_state
+    from el_tensegrity.numpy_reference import NumpyRobot
+
+    m = robot_ground
+    pv = m.parameters(optimal, overrides=None if radius is None else {"bar_radius": radius})
+    nr = NumpyRobot(m, pv)
+    for seed in range(3):
+        q, v = perturbed_state(m, pv, seed=seed, scale=2e-3, speed=0.4)
+        q = q - np.array([0.0, 0.0, q[2::3].min() + 1e-3] * m.n_nodes)  # lowest node 1 mm in the ground
+        u = np.array([5.0, -3.0, 0.0, 2.0, 0.0, 1.0])
+        a_ca = m["dynamics"](q, v, u, pv)[0].full().ravel()
+        a_np = nr.acceleration(q, v, u)
+        assert np.max(np.abs(a_ca - a_np)) <= 1e-9 * max(1.0, np.max(np.abs(a_ca)))
+    if radius is not None:
+        assert np.min(m["member_contact"](q, v, pv)[0].full()) < 2 * radius
