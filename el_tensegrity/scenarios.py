@@ -23,7 +23,7 @@ import numpy as np
 
 from .simulation import PiecewiseLinear, SimulationResult, simulate
 
-__all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS",
+__all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
            "jump_actuation", "DEFAULT_FACE"]
 
 DEFAULT_FACE = (0, 2, 5)  # report nodes {1, 3, 6}: open face, jumping pair legs 1–7 and 6–12
@@ -192,3 +192,31 @@ def settle(model, params, face=DEFAULT_FACE, *, drop_height: float = 0.02, durat
 
 
 SCENARIOS = {"settle": settle, "standard-jump": standard_jump, "release-jump": release_jump}
+
+
+def contact_sensitivity(model, params, factors=(0.5, 2.0), torque: float = 50.0, *, mode: str = "compiled",
+                        rtol: float = 1e-6, progress: bool = False) -> list[dict]:
+    """Standard-jump apex with each contact stiffness (ground, member) scaled by each of ``factors``.
+
+    Each variant re-settles to its own rest state.  Returns one dict per run with the relative change of
+    the apex COM height and of the apex rise with respect to the nominal parameters.
+    """
+    pv0 = _pvec(model, params)
+    vals0 = model.layout.unpack(pv0)
+    runs = [("nominal", 1.0)] + [(k, f) for k in ("ground_stiffness", "member_contact_stiffness") for f in factors]
+    out, ref = [], None
+    for name, f in runs:
+        vals = {k: v.copy() for k, v in vals0.items()}
+        if name != "nominal":
+            vals[name] = vals[name] * f
+        pv = model.layout.pack(vals)
+        _, m = standard_jump(model, pv, torque, mode=mode, rtol=rtol, progress=progress)
+        row = {"parameter": name, "factor": f, "apex_com_height_m": m["apex_com_height_m"],
+               "apex_rise_m": m["apex_rise_m"], "rest_com_height_m": m["rest_com_height_m"],
+               "flight_time_s": m["flight_time_s"]}
+        if ref is None:
+            ref = row
+        row["apex_change_rel"] = row["apex_com_height_m"] / ref["apex_com_height_m"] - 1
+        row["apex_rise_change_rel"] = row["apex_rise_m"] / ref["apex_rise_m"] - 1
+        out.append(row)
+    return out
