@@ -181,3 +181,19 @@ def test_standard_jump_apex_insensitive_to_contact_stiffness(robot_ground, optim
     assert len(rows) == 5
     for r in rows:
         assert abs(r["apex_change_rel"]) < 0.02, r
+
+
+@pytest.mark.slow
+def test_compiled_and_interpreted_simulations_agree(robot_ground, optimal):
+    """The same 0.1 s of the standard-jump ramp through the compiled library and the SX interpreter."""
+    from el_tensegrity.scenarios import jump_actuation, rest_state
+
+    m = robot_ground
+    pv = m.parameters(optimal)
+    x0 = rest_state(m, pv)
+    act, _ = jump_actuation(m)
+    kw = dict(rtol=1e-10, atol=1e-12, detect_events=False)
+    rc = simulate(m, pv, x0, act, (0.0, 0.1), mode="compiled", **kw)
+    ri = simulate(m, pv, x0, act, (0.0, 0.1), mode="interpreted", **kw)
+    assert np.max(np.abs(rc.x - ri.x)) < 1e-8 * max(1.0, np.max(np.abs(ri.x)))
+    assert rc.power_balance_relative < 1e-7
