@@ -317,7 +317,7 @@ class Params:
         9.81, "m/s^2", "gravitational acceleration along -z (0 allowed for tests)",
         "", ge=0)
     ground_stiffness: float = _param(
-        5.0e5, "N/m^ground_exponent", "Hunt-Crossley normal stiffness k_g",
+        4.0e6, "N/m^ground_exponent", "Hunt-Crossley normal stiffness k_g (4e6: the standard-jump apex is converged, docs/simulation.md)",
         "report sec. 3.3", gt=0)
     ground_exponent: float = _param(
         1.5, "-", "Hunt-Crossley exponent n", "report sec. 3.3", ge=1)

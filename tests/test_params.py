@@ -71,7 +71,7 @@ SPEC = {
     "motor_torque_Nm": (50.0, ">= 0", "N·m"),
     "motor_torque_limit_Nm": (50.0, "> 0", "N·m"),
     "gravity_m_s2": (9.81, ">= 0", "m/s^2"),
-    "ground_stiffness": (5.0e5, "> 0", "N/m^ground_exponent"),
+    "ground_stiffness": (4.0e6, "> 0", "N/m^ground_exponent"),
     "ground_exponent": (1.5, ">= 1", "-"),
     "ground_damping_s_per_m": (1.0, ">= 0", "s/m"),
     "friction_mu_s": (0.45, ">= 0", "-"),

@@ -173,11 +173,12 @@ def test_numpy_reference_agrees_with_casadi_accelerations(robot_ground, optimal,
 def test_standard_jump_apex_insensitive_to_contact_stiffness(robot_ground, optimal):
     """Doubling/halving either contact stiffness changes the standard-jump apex by < 2 %.
 
-    Run at k_g = 4e6 N/m^1.5, inside the converged regime found by the study in docs/simulation.md (at the
-    parameter default 5e5 the ground is too soft: +4.4 % / −3.2 %, see the docs)."""
+    At the default k_g = 4e6 N/m^1.5, inside the converged regime found by the study in docs/simulation.md
+    (at the former default 5e5 the ground was too soft: +4.4 % / −3.2 %)."""
     from el_tensegrity.scenarios import contact_sensitivity
 
-    rows = contact_sensitivity(robot_ground, optimal.replace(ground_stiffness=4.0e6))
+    assert optimal.ground_stiffness == 4.0e6
+    rows = contact_sensitivity(robot_ground, optimal)
     assert len(rows) == 5
     for r in rows:
         assert abs(r["apex_change_rel"]) < 0.02, r
