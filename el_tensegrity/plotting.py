@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_structure", "save_figure_atomic"]
+__all__ = ["plot_structure", "plot_jump", "save_figure_atomic"]
 
 
 def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | None = None, ground: bool = False):
@@ -60,3 +60,38 @@ def save_figure_atomic(fig, path, dpi: int = 130) -> None:
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+
+
+def plot_jump(res, metrics, path) -> None:
+    """A simulated jump: COM and lowest-node height vs time with the events marked, and the joint angles;
+    written atomically as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    a1.plot(res.t, res.com[:, 2] * 100, "k-", lw=1.2, label="COM height")
+    a1.plot(res.t, res.q[:, 2::3].min(axis=1) * 100, "b-", lw=0.8, alpha=0.7, label="lowest node")
+    colors = {"take-off": "tab:green", "apex": "tab:red", "touch-down": "tab:orange"}
+    seen = set()
+    for e in res.events:
+        a1.axvline(e["t"], color=colors[e["kind"]], ls="--", lw=0.8,
+                   label=e["kind"] if e["kind"] not in seen else None)
+        seen.add(e["kind"])
+    a1.set_ylabel("height (cm)")
+    a1.set_title(f"{metrics.get('scenario', '')}: apex rise {metrics.get('apex_rise_m', 0) * 100:.1f} cm, "
+                 f"flight {metrics.get('flight_time_s', 0):.3f} s")
+    a1.legend(fontsize=8, loc="upper right")
+    a1.grid(alpha=0.3)
+    for k in range(res.joint_angles.shape[1]):
+        a2.plot(res.t, np.degrees(res.joint_angles[:, k]), lw=1, label=f"leg {k + 1}")
+    a2.set_ylabel("joint angle α (deg)")
+    a2.set_xlabel("time (s)")
+    a2.legend(fontsize=7, ncol=6, loc="lower right")
+    a2.grid(alpha=0.3)
+    fig.tight_layout()
+    try:
+        save_figure_atomic(fig, path, dpi=120)
+    finally:
+        plt.close(fig)

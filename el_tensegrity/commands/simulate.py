@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 import time
-from pathlib import Path
 
 from ._common import add_params_arguments, load_params, write_json_atomic
 
@@ -27,45 +24,10 @@ def add_arguments(ap) -> None:
 
 
 def plot_result(res, metrics, path) -> None:
-    """COM height vs time with events, and the joint angles, as a PNG (written atomically)."""
-    import matplotlib
+    """COM height vs time with events, and the joint angles, as a PNG (see :func:`plotting.plot_jump`)."""
+    from ..plotting import plot_jump
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    a1.plot(res.t, res.com[:, 2] * 100, "k-", lw=1.2, label="COM height")
-    a1.plot(res.t, res.q[:, 2::3].min(axis=1) * 100, "b-", lw=0.8, alpha=0.7, label="lowest node")
-    colors = {"take-off": "tab:green", "apex": "tab:red", "touch-down": "tab:orange"}
-    seen = set()
-    for e in res.events:
-        a1.axvline(e["t"], color=colors[e["kind"]], ls="--", lw=0.8,
-                   label=e["kind"] if e["kind"] not in seen else None)
-        seen.add(e["kind"])
-    a1.set_ylabel("height (cm)")
-    a1.set_title(f"{metrics.get('scenario', '')}: apex rise {metrics.get('apex_rise_m', 0) * 100:.1f} cm, "
-                 f"flight {metrics.get('flight_time_s', 0):.3f} s")
-    a1.legend(fontsize=8, loc="upper right")
-    a1.grid(alpha=0.3)
-    for k in range(res.joint_angles.shape[1]):
-        a2.plot(res.t, np.degrees(res.joint_angles[:, k]), lw=1, label=f"leg {k + 1}")
-    a2.set_ylabel("joint angle α (deg)")
-    a2.set_xlabel("time (s)")
-    a2.legend(fontsize=7, ncol=6, loc="lower right")
-    a2.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    plot_jump(res, metrics, path)
 
 
 def run(args) -> int:
