@@ -351,8 +351,16 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     if stop_time is not None and stop_time < t_arr[-1]:
         keep = t_arr <= stop_time
         k = int(np.sum(keep))
-        xe = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], X_arr[k - 1:k + 1, c]) for c in range(X_arr.shape[1])])
         ue = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], U_arr[k - 1:k + 1, c]) for c in range(nu)])
+        xe = X_arr[k - 1]
+        if t_arr[k - 1] < stop_time:
+            # integrate the last piece to the stop time (the torque is linear inside an output interval), so
+            # the final state — and the power balance there — is the integrator's, not an interpolation
+            h = stop_time - t_arr[k - 1]
+            F1 = _integrator(model, mode, 1, *int_opts)
+            Xe, n1 = _run_chunk(F1, model, mode, X_arr[k - 1], np.r_[pv, U_arr[k - 1], ue, h], t_arr[k - 1], h, 1,
+                                int_opts)
+            xe, n_steps = Xe[-1], n_steps + n1
         t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
         X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
         U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]

@@ -109,6 +109,8 @@ def test_stop_at_touch_down(optimal):
     r = simulate(m, pv, x0, None, (0.0, 1.0), mode="interpreted", stop_at="touch-down", rtol=1e-9, atol=1e-12)
     assert r.t[-1] == pytest.approx(np.sqrt(2 * 0.02 / optimal.gravity_m_s2), rel=1e-4)
     assert [e["kind"] for e in r.events] == ["touch-down"]
+    # the final state is integrated to the stop time, not interpolated: the balance holds there too
+    assert r.power_balance_relative < 1e-6
 
 
 # ---------------------------------------------------------------------------------------------- the robot
