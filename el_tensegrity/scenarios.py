@@ -17,6 +17,7 @@ JSON-ready dict with at least ``rest_com_height_m``, ``apex_rise_m``, ``clearanc
 from __future__ import annotations
 
 import hashlib
+import math
 import time
 
 import numpy as np
@@ -28,6 +29,25 @@ __all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metric
 
 DEFAULT_FACE = (0, 2, 5)  # report nodes {1, 3, 6}: open face, jumping pair legs 1–7 and 6–12
 _REST_CACHE: dict = {}
+
+
+def check_torque(torque, limit, name: str = "torque") -> float:
+    """Refuse a jump torque that is not finite or exceeds the actuator limit ``±limit`` (N·m)."""
+    torque = float(torque)
+    if not math.isfinite(torque) or abs(torque) > limit:
+        raise ValueError(f"{name} = {torque} N·m is not allowed: must be finite and within the motor limit "
+                         f"±{limit} N·m (motor_torque_limit_Nm)")
+    return torque
+
+
+def _checked_pvec(model, params, torque):
+    """Parameter vector, and the torque checked against ``params.motor_torque_limit_Nm`` when ``params`` is
+    a :class:`~el_tensegrity.params.Params` (a raw vector carries no actuator limit)."""
+    if not isinstance(params, np.ndarray):
+        check_torque(torque, params.motor_torque_limit_Nm)
+    elif not math.isfinite(float(torque)):
+        raise ValueError(f"torque = {torque} N·m is not allowed: must be finite")
+    return _pvec(model, params)
 
 
 def _pvec(model, params):
@@ -134,7 +154,7 @@ def standard_jump(model, params, torque: float = 50.0, face=DEFAULT_FACE, *, mod
                   x0=None, **kw):
     """Standard jump (≈ 2.5 s): returns ``(result, metrics)``.  ``x0`` defaults to :func:`rest_state`."""
     t_wall = time.perf_counter()
-    pv = _pvec(model, params)
+    pv = _checked_pvec(model, params, torque)
     x0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress) if x0 is None else x0
     act, t_rel = jump_actuation(model, face, torque)
     res = simulate(model, pv, x0, act, (0.0, t_rel + after_release), mode=mode, rtol=rtol, atol=atol,
@@ -150,7 +170,7 @@ def release_jump(model, params, torque: float = 50.0, face=DEFAULT_FACE, *, mode
                  rtol: float = 1e-6, atol: float = 1e-9, duration: float = 1.0, progress: bool = False, **kw):
     """Release jump: from rest with τ held on the jumping pair (found by settling), release at t = 0."""
     t_wall = time.perf_counter()
-    pv = _pvec(model, params)
+    pv = _checked_pvec(model, params, torque)
     x_rest0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress)
     rest_z = float(model.functions["com"](x_rest0[:model.nq], x_rest0[model.nq:], pv)[0][2])
     x0 = rest_state(model, pv, face, torque, mode=mode, progress=progress)

@@ -14,8 +14,8 @@ def add_arguments(ap) -> None:
     add_params_arguments(ap)
     ap.add_argument("--scenario", default="standard-jump", choices=["settle", "standard-jump", "release-jump"],
                     help="scenario (default standard-jump)")
-    ap.add_argument("--torque", type=float, default=50.0, help="jump torque on the grounded parallel pair, N·m "
-                    "(default 50)")
+    ap.add_argument("--torque", type=float, default=None, help="jump torque on the grounded parallel pair, N·m "
+                    "(default: the parameters' motor_torque_Nm, 50; at most motor_torque_limit_Nm)")
     ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
     ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON")
     ap.add_argument("--plot", metavar="PNG", help="write COM height (events marked) and joint angles as PNG")
@@ -31,17 +31,15 @@ def plot_result(res, metrics, path) -> None:
 
 
 def run(args) -> int:
-    import math
-
     from ..model import build_model
-    from ..scenarios import SCENARIOS
+    from ..scenarios import SCENARIOS, check_torque
     from ..topology import icosahedron
 
-    if not math.isfinite(args.torque):
-        raise ValueError(f"--torque = {args.torque} is not allowed: must be finite (N·m)")
     if not (0 < args.rtol < 1):
         raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
     params = load_params(args)
+    torque = params.motor_torque_Nm if args.torque is None else args.torque
+    check_torque(torque, params.motor_torque_limit_Nm, "--torque")
     t0 = time.perf_counter()
     model = build_model(icosahedron(), args.fidelity, ground=True)
     pv = model.parameters(params)
@@ -49,7 +47,7 @@ def run(args) -> int:
     fn = SCENARIOS[args.scenario]
     kw = {"mode": mode, "rtol": args.rtol, "progress": True}
     if args.scenario != "settle":
-        kw["torque"] = args.torque
+        kw["torque"] = torque
     res, m = fn(model, pv, **kw)
     m["wall_time_s"] = time.perf_counter() - t0
     m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol})
