@@ -60,7 +60,7 @@ def test_info_bad_params_file(tmp_path, capsys):
 def test_readme_commands_match_ci():
     readme = (ROOT / "README.md").read_text()
     ci = (ROOT / ".ci" / "run").read_text()
-    test_cmd = [ln for ln in ci.splitlines() if "pytest" in ln][-1].strip()
+    test_cmd = [ln for ln in ci.splitlines() if "pytest" in ln and "pip install" in ln][0].strip()
     assert test_cmd in readme
     blocks = re.findall(r"```bash\n(.*?)\n```", readme, re.S)
     assert any("el-tensegrity" in b and "pip install ." in b for b in blocks[:2])
