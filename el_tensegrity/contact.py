@@ -33,7 +33,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["segment_distance", "segment_distance_np", "member_segments", "member_pairs",
+__all__ = ["segment_distance", "segment_distance_np", "segment_closest_np", "member_segments", "member_pairs",
            "MEMBER_DAMPING_RAMP", "PARALLEL_EPS"]
 
 PARALLEL_EPS = 1e-8  # guard of the 2×2 determinant, relative (sin² of the angle between the segments)
@@ -66,8 +66,8 @@ def segment_distance(P0, P1, Q0, Q1):
     return ca.sqrt(ca.dot(diff, diff) + EPS_DIST ** 2), s, t
 
 
-def segment_distance_np(P0, P1, Q0, Q1) -> float:
-    """NumPy twin of :func:`segment_distance` (distance only)."""
+def segment_closest_np(P0, P1, Q0, Q1):
+    """NumPy twin of :func:`segment_distance`: ``(d, s, t, diff)`` with ``diff = P(s) − Q(t)``."""
     u, w, r0 = P1 - P0, Q1 - Q0, P0 - Q0
     a, b, c, d, e = u @ u + EPS_DIST ** 2, u @ w, w @ w + EPS_DIST ** 2, u @ r0, w @ r0
     den = max(a * c - b * b, PARALLEL_EPS * a * c)
@@ -75,7 +75,12 @@ def segment_distance_np(P0, P1, Q0, Q1) -> float:
     t = min(max((b * s + e) / c, 0.0), 1.0)
     s = min(max((b * t - d) / a, 0.0), 1.0)
     diff = r0 + s * u - t * w
-    return float(np.sqrt(diff @ diff + EPS_DIST ** 2))
+    return np.sqrt(diff @ diff + EPS_DIST ** 2), s, t, diff
+
+
+def segment_distance_np(P0, P1, Q0, Q1) -> float:
+    """NumPy twin of :func:`segment_distance` (distance only)."""
+    return float(segment_closest_np(P0, P1, Q0, Q1)[0])
 
 
 def member_segments(topology, fidelity: str) -> list[tuple[str, object, object]]:

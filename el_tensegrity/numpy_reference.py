@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contact import MEMBER_DAMPING_RAMP, PARALLEL_EPS, EPS_DIST
+from .contact import MEMBER_DAMPING_RAMP, segment_closest_np
 from .symbolic import EPS_AREA, EPS_LENGTH, EPS_REFERENCE, EPS_ROLL
 
 __all__ = ["NumpyRobot"]
@@ -59,17 +59,6 @@ def _cgrad(f, z):
         g[k] = f(zc).imag / _H
         zc[k] -= 1j * _H
     return float(f(z).real) if np.iscomplexobj(f(z)) else float(f(z)), g
-
-
-def _seg_closest(P0, P1, Q0, Q1):
-    u, w, r0 = P1 - P0, Q1 - Q0, P0 - Q0
-    a, b, c, d, e = u @ u + EPS_DIST ** 2, u @ w, w @ w + EPS_DIST ** 2, u @ r0, w @ r0
-    den = max(a * c - b * b, PARALLEL_EPS * a * c)
-    s = min(max((b * e - c * d) / den, 0.0), 1.0)
-    t = min(max((b * s + e) / c, 0.0), 1.0)
-    s = min(max((b * t - d) / a, 0.0), 1.0)
-    diff = r0 + s * u - t * w
-    return np.sqrt(diff @ diff + EPS_DIST ** 2), s, t, diff
 
 
 class NumpyRobot:
@@ -136,7 +125,6 @@ class NumpyRobot:
                 F[i] += T * n
                 F[j] -= T * n
         # legs: torsion spring, barrier, joint damping, motor, roll spring and damping
-        cen = X[:self.n_end].mean(axis=0)
         amax, amin = P["joint_max"][0], P["joint_min"][0]
         pl, E0 = P["limit_steepness"][0], P["limit_energy"][0]
         for k, (i, j) in enumerate(t.legs):
@@ -153,7 +141,7 @@ class NumpyRobot:
             F[j] += gen[6:9]
             prt = self.partner[k]
             if prt is None:
-                idx = list(range(self.n_end)) + [J]  # the reference is the centroid of every end node
+                # the reference is the centroid of every end node
                 zz = np.r_[X[i], X[j], X[J], X[:self.n_end].ravel()]
 
                 def fphi(y):
@@ -195,7 +183,7 @@ class NumpyRobot:
         r, km, cm = P["bar_radius"][0], P["member_contact_stiffness"][0], P["member_contact_damping"][0]
         for a_, b_ in self.member_pairs:
             (p0, p1), (q0, q1) = self.segs[a_], self.segs[b_]
-            d, s, tt, diff = _seg_closest(X[p0], X[p1], X[q0], X[q1])
+            d, s, tt, diff = segment_closest_np(X[p0], X[p1], X[q0], X[q1])
             pen = 2 * r - d
             if pen <= 0:
                 continue
