@@ -31,22 +31,21 @@ DEFAULT_FACE = (0, 2, 5)  # report nodes {1, 3, 6}: open face, jumping pair legs
 _REST_CACHE: dict = {}
 
 
-def check_torque(torque, limit, name: str = "torque") -> float:
-    """Refuse a jump torque that is not finite or exceeds the actuator limit ``±limit`` (N·m)."""
-    torque = float(torque)
-    if not math.isfinite(torque) or abs(torque) > limit:
-        raise ValueError(f"{name} = {torque} N·m is not allowed: must be finite and within the motor limit "
+def check_torque(torque, limit: float = math.inf, name: str = "torque") -> float:
+    """Refuse a jump torque that is not a finite number or exceeds the actuator limit ``±limit`` (N·m)."""
+    if isinstance(torque, bool) or not isinstance(torque, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(float(torque)):
+        raise ValueError(f"{name} = {torque!r} is not allowed: must be a finite number (N·m)")
+    if abs(float(torque)) > limit:
+        raise ValueError(f"{name} = {float(torque)} N·m is not allowed: must be within the motor limit "
                          f"±{limit} N·m (motor_torque_limit_Nm)")
-    return torque
+    return float(torque)
 
 
 def _checked_pvec(model, params, torque):
     """Parameter vector, and the torque checked against ``params.motor_torque_limit_Nm`` when ``params`` is
     a :class:`~el_tensegrity.params.Params` (a raw vector carries no actuator limit)."""
-    if not isinstance(params, np.ndarray):
-        check_torque(torque, params.motor_torque_limit_Nm)
-    elif not math.isfinite(float(torque)):
-        raise ValueError(f"torque = {torque} N·m is not allowed: must be finite")
+    check_torque(torque, math.inf if isinstance(params, np.ndarray) else params.motor_torque_limit_Nm)
     return _pvec(model, params)
 
 
@@ -69,11 +68,6 @@ def _pair(model, face):
     return pair
 
 
-def _check_torque(torque):
-    if not (isinstance(torque, (int, float)) and np.isfinite(torque)):
-        raise ValueError(f"torque = {torque!r} is not allowed: must be a finite number (N·m)")
-
-
 def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_height: float = 0.005,
                damping_boost: float = 10.0, duration: float = 2.0, mode: str = "compiled",
                force_tol: float = 0.5, progress: bool = False) -> np.ndarray:
@@ -82,7 +76,7 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_he
     Raises ``RuntimeError`` if the structure is not at rest (max unbalanced node force ``|M a|`` above
     ``force_tol`` N, real parameters) after ``duration`` s.
     """
-    _check_torque(torque)
+    check_torque(torque)
     pv = _pvec(model, params)
     key = (id(model), hashlib.sha1(pv.tobytes()).hexdigest(), tuple(face), float(torque), drop_height,
            damping_boost, duration)
@@ -111,7 +105,7 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_he
 
 def jump_actuation(model, face=DEFAULT_FACE, torque: float = 50.0, ramp: float = 0.5, hold: float = 1.0):
     """The standard-jump torque table: 0 → τ on the jumping pair over ``ramp`` s, hold, release to 0."""
-    _check_torque(torque)
+    check_torque(torque)
     U = np.zeros((4, model.nu))
     for k in _pair(model, face):
         U[1:3, k] = torque
