@@ -15,15 +15,14 @@ import argparse
 import io
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 import el_tensegrity as et
+from el_tensegrity.atomic import jsonable, write_bytes_atomic
 from el_tensegrity.sweep import FormFindSpec, sweep
 
 FIDS = ("jointed", "lumped")
@@ -31,21 +30,11 @@ STYLE = {"jointed": "-", "lumped": "--"}
 REPORT_LINE = (45.82, 395.7)  # eq 2.20: k = 45.82 κ + 395.7
 
 
-def _atomic_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _save(fig, path: Path) -> None:
     buf = io.BytesIO()
     fig.tight_layout()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    _atomic_bytes(path, buf.getvalue())
+    write_bytes_atomic(path, buf.getvalue())
     print(f"wrote {path}", file=sys.stderr)
 
 
@@ -154,20 +143,6 @@ def argmax_line(run2d, kappas, ks, k_range=None):
         return None
     a, b = np.polyfit(*zip(*pts), 1)
     return {"slope": float(a), "intercept": float(b), "points": pts, "k_at_kappa35": float(35 * a + b)}
-
-
-def _finite(v):
-    if isinstance(v, dict):
-        return {str(k): _finite(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(float(v)) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.ndarray):
-        return _finite(v.tolist())
-    return v
 
 
 def main(argv=None) -> int:
@@ -329,8 +304,8 @@ def main(argv=None) -> int:
 
     numbers["wall_time_s"] = time.perf_counter() - t0
     numbers["quick"] = q
-    data = json.dumps(_finite(numbers), indent=1, allow_nan=False, default=lambda o: None).encode()
-    _atomic_bytes(out / "statics_ch2.json", data + b"\n")
+    data = json.dumps(jsonable(numbers), indent=1, allow_nan=False, default=lambda o: None).encode()
+    write_bytes_atomic(out / "statics_ch2.json", data + b"\n")
     print(f"wrote {out / 'statics_ch2.json'} ({numbers['wall_time_s']:.1f} s)", file=sys.stderr)
     for fid in FIDS:
         print(fid, "k_opt line:", numbers["kappa_x_k"][fid]["k_opt_line"], file=sys.stderr)

@@ -1,10 +1,9 @@
 """Regenerate docs/parameters.md from the one rule table in el_tensegrity.params (``python docs/make_parameter_table.py``)."""
 
 import dataclasses
-import os
-import tempfile
 from pathlib import Path
 
+from el_tensegrity.atomic import write_text_atomic
 from el_tensegrity.params import CROSS_RULES, FIELD_RULES, PRESETS, Params
 
 
@@ -37,10 +36,7 @@ def render() -> str:
 
 
 def main(out=Path(__file__).parent / "parameters.md"):
-    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(render())
-    os.replace(tmp, out)
+    write_text_atomic(out, render())
     print(f"wrote {out}")
 
 
