@@ -48,7 +48,7 @@ def _idas_run(model, ode, x0, pv, duration):
 
 def run(quick: bool) -> list[dict]:
     import el_tensegrity as et
-    from el_tensegrity import compiled as C
+    from el_tensegrity.codegen import cache as C
 
     out = []
     repeat = 3 if quick else 7

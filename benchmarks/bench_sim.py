@@ -31,8 +31,9 @@ def run(quick: bool) -> list[dict]:
     import el_tensegrity as et
     from el_tensegrity.model import build_model
     from el_tensegrity.numpy_reference import NumpyRobot
-    from el_tensegrity.scenarios import _REST_CACHE, jump_actuation, rest_state, standard_jump
-    from el_tensegrity.simulation import model_functions_for, simulate
+    from el_tensegrity.scenarios import jump_actuation, rest_state, standard_jump
+    from el_tensegrity.scenarios.jumps import _REST_CACHE
+    from el_tensegrity.sim import model_functions_for, simulate
 
     warnings.simplefilter("ignore")
     rep = 3 if quick else 7

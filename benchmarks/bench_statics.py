@@ -15,7 +15,7 @@ from run import median_time
 
 import el_tensegrity as et
 from el_tensegrity import statics as st
-from el_tensegrity.sweep import FormFindSpec, sweep
+from el_tensegrity.studies.sweep import FormFindSpec, sweep
 
 
 def run(quick: bool) -> list[dict]:

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 import el_tensegrity as et
-from el_tensegrity.atomic import jsonable, write_bytes_atomic
-from el_tensegrity.sweep import FormFindSpec, sweep
+from el_tensegrity.io import jsonable, write_bytes_atomic
+from el_tensegrity.studies.sweep import FormFindSpec, sweep
 
 FIDS = ("jointed", "lumped")
 STYLE = {"jointed": "-", "lumped": "--"}

@@ -3,7 +3,7 @@
 import dataclasses
 from pathlib import Path
 
-from el_tensegrity.atomic import write_text_atomic
+from el_tensegrity.io import write_text_atomic
 from el_tensegrity.params import CROSS_RULES, FIELD_RULES, PRESETS, Params
 
 

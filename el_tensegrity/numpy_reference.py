@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contact import MEMBER_DAMPING_RAMP, segment_closest_np
-from .symbolic import EPS_AREA, EPS_LENGTH, EPS_REFERENCE, EPS_ROLL
+from .model.contact import MEMBER_DAMPING_RAMP, segment_closest_np
+from .model.symbolic import EPS_AREA, EPS_LENGTH, EPS_REFERENCE, EPS_ROLL
 
 __all__ = ["NumpyRobot"]
 

@@ -56,7 +56,7 @@ def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | No
 
 def save_figure_atomic(fig, path, dpi: int = 130) -> None:
     """``fig.savefig`` to a temporary file in the target folder, then rename: no half-written PNGs."""
-    from .atomic import atomic_path
+    from .io import atomic_path
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight")

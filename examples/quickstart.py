@@ -6,7 +6,7 @@ Run ``python examples/quickstart.py``; ``tests/test_examples.py`` imports and ru
 import numpy as np
 
 import el_tensegrity as et
-from el_tensegrity.simulation import simulate
+from el_tensegrity.sim import simulate
 from el_tensegrity.statics import formfind
 
 

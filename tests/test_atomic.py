@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from el_tensegrity.atomic import atomic_path, write_json_atomic, write_text_atomic
+from el_tensegrity.io import atomic_path, write_json_atomic, write_text_atomic
 
 
 def test_replace_keeps_mode_and_leaves_no_temp(tmp_path):

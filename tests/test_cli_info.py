@@ -79,10 +79,10 @@ def test_parameter_docs_are_current():
 
 
 def test_cache_command(tmp_path, monkeypatch, capsys):
-    from el_tensegrity.compiled import _root
+    from el_tensegrity.codegen import cache_root
 
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path / "c"))
-    root = _root(None)
+    root = cache_root()
     assert str(root).startswith(str(tmp_path / "c"))
     (root / "entry1").mkdir(parents=True)
     (root / "entry1" / "lib.so").write_bytes(b"x" * 1000)

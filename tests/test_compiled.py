@@ -1,4 +1,4 @@
-"""Compiled model functions and their content-hash cache (el_tensegrity.compiled).
+"""Compiled model functions and their content-hash cache (el_tensegrity.codegen).
 
 Every test uses its own cache directory (EL_TENSEGRITY_CACHE monkeypatched or ``cache=`` given), so no
 test reads or pollutes the user cache.  The real compiles use the 3-bar prism (bars), which compiles in
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import el_tensegrity as et
-from el_tensegrity import compiled as C
+from el_tensegrity.codegen import cache as C
 
 NAMES = ["ode", "dynamics", "energy"]
 TOL = 1e-10
@@ -412,7 +412,7 @@ def test_library_that_computes_something_else_is_rejected(prism_model, tmp_path,
 
 def _worker(cache, queue):
     import el_tensegrity as et_
-    from el_tensegrity import compiled as C_
+    from el_tensegrity.codegen import cache as C_
 
     m = et_.build_model(et_.prism(), "jointed")
     try:

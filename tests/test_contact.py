@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import el_tensegrity as et
-from el_tensegrity.contact import segment_distance, segment_distance_np
+from el_tensegrity.model.contact import segment_distance, segment_distance_np
 from el_tensegrity.model import build_model
-from el_tensegrity.simulation import simulate
+from el_tensegrity.sim import simulate
 from el_tensegrity.topology import Topology
 
 

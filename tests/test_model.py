@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from el_tensegrity.fixtures import perturbed_state, single_bar, single_leg
-from el_tensegrity.integrate import integrate
+from el_tensegrity.sim.integrate import integrate
 from el_tensegrity.model import ENERGY_TERMS, build_model
 from el_tensegrity.topology import icosahedron, prism
 

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from el_tensegrity import params as P
+from el_tensegrity.params import params as P
 from el_tensegrity.params import (
     CROSS_RULES,
     FIELD_RULES,

@@ -7,7 +7,7 @@ import pytest
 
 import el_tensegrity as et
 from el_tensegrity.model import DISSIPATION_TERMS, build_model
-from el_tensegrity.simulation import (PiecewiseLinear, PowerBalanceWarning, SimulationError, piecewise_constant,
+from el_tensegrity.sim import (PiecewiseLinear, PowerBalanceWarning, SimulationError, piecewise_constant,
                                       simulate)
 
 

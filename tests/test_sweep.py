@@ -11,7 +11,7 @@ import pytest
 
 import el_tensegrity as et
 from el_tensegrity.params import ParameterError
-from el_tensegrity.sweep import FormFindSpec, SweepResult, parse_values, sweep
+from el_tensegrity.studies.sweep import FormFindSpec, SweepResult, parse_values, sweep
 
 SPEC = FormFindSpec(fidelity="lumped")
 

@@ -68,26 +68,6 @@ def run(args) -> int:
         data = res.to_dict()
         data["params"] = params.to_dict()
         data["fidelity"], data["bc"], data["face"] = args.fidelity, args.bc, list(face)
-        write_json_atomic(args.json, _clean(data))
+        write_json_atomic(args.json, data)
         print(f"  wrote {args.json}")
     return 0 if res.status == "converged" else 1
-
-
-def _clean(v):
-    import math
-
-    import numpy as np
-
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, (np.floating, float)):
-        return float(v) if math.isfinite(float(v)) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, np.ndarray):
-        return _clean(v.tolist())
-    return v

@@ -15,9 +15,9 @@ def _size(path) -> int:
 
 
 def run(args) -> int:
-    from ..compiled import _root, clear_cache
+    from ..codegen import cache_root, clear_cache
 
-    root = _root(None)  # the user cache directory / the current layout version
+    root = cache_root()  # the user cache directory / the current layout version
     if args.action == "clear":
         n = clear_cache()
         print(f"removed {n} cache entr{'y' if n == 1 else 'ies'} from {root}")

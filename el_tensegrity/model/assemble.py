@@ -63,8 +63,8 @@ import numpy as np
 
 from . import symbolic as sym
 from .contact import MEMBER_DAMPING_RAMP, member_pairs, member_segments, segment_distance
-from .layout import ParameterLayout, make_layout, parameter_vector
-from .topology import Topology, icosahedron
+from ..params.layout import ParameterLayout, make_layout, parameter_vector
+from ..topology import Topology, icosahedron
 
 __all__ = ["Model", "build_model", "ENERGY_TERMS", "DISSIPATION_TERMS"]
 
@@ -513,7 +513,7 @@ class Model:
         ``2 l_h sin(α_r/2)``.  With ``face`` (3 node indices) the structure rests on that face at z = 0;
         ``height`` lifts it.  The result is projected onto the rigid-member constraints.
         """
-        from .topology import rest_on_face
+        from ..topology import rest_on_face
 
         vals = self.layout.unpack(pvec)
         t = self.topology

@@ -28,14 +28,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = [
-    "TopologyError",
-    "Topology",
-    "icosahedron",
-    "prism",
-    "connectivity_matrix",
-    "rest_on_face",
-]
+__all__ = ["TopologyError", "Topology", "connectivity_matrix"]
 
 
 class TopologyError(ValueError):
@@ -260,78 +253,3 @@ class Topology:
             "n_closed_faces": len(self.closed_faces()),
             "n_open_faces": len(self.open_faces()),
         }
-
-
-def icosahedron(end_distance: float = 1.0) -> Topology:
-    """The 6-leg / 24-cable icosahedron tensegrity with leg end-node distance ``end_distance`` (m)."""
-    if not (isinstance(end_distance, (int, float)) and np.isfinite(end_distance) and end_distance > 0):
-        raise TopologyError(f"end_distance = {end_distance!r} is not allowed: must be a finite number > 0 (m)")
-    a, b = end_distance / 4.0, end_distance / 2.0
-    # index: report label - 1 (see module docstring)
-    X = np.array([
-        [0.0, a, b],     # 1
-        [a, b, 0.0],     # 2
-        [b, 0.0, a],     # 3
-        [-a, b, 0.0],    # 4
-        [b, 0.0, -a],    # 5
-        [0.0, -a, b],    # 6
-        [0.0, a, -b],    # 7
-        [a, -b, 0.0],    # 8
-        [-b, 0.0, a],    # 9
-        [-a, -b, 0.0],   # 10
-        [-b, 0.0, -a],   # 11
-        [0.0, -a, -b],   # 12
-    ])
-    legs = tuple((k, k + 6) for k in range(6))
-    lc = np.sqrt(3.0 / 8.0) * end_distance  # report eq 2.3
-    cables = tuple((i, j) for i, j in combinations(range(12), 2)
-                   if abs(np.linalg.norm(X[i] - X[j]) - lc) < 1e-9 * end_distance)
-    assert len(cables) == 24
-    return Topology(nodes=X, legs=legs, cables=cables, name="icosahedron-6leg-24cable")
-
-
-def prism(radius: float = 0.1, height: float = 0.2, twist_deg: float = 150.0, legs: bool = False) -> Topology:
-    """The 3-bar tensegrity prism (two triangles of cables twisted by ``twist_deg``, 3 diagonals).
-
-    With ``legs=True`` the diagonals are jointed legs instead of rigid bars.
-    """
-    th = np.deg2rad(np.arange(3) * 120.0)
-    tw = np.deg2rad(twist_deg)
-    bottom = np.c_[radius * np.cos(th), radius * np.sin(th), np.zeros(3)]
-    top = np.c_[radius * np.cos(th + tw), radius * np.sin(th + tw), np.full(3, height)]
-    X = np.vstack([bottom, top])
-    diag = tuple((k, 3 + k) for k in range(3))
-    cables = ((0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3), (0, 4), (1, 5), (2, 3))
-    kw = {"legs": diag} if legs else {"bars": diag}
-    return Topology(nodes=X, cables=cables, name="prism-3bar", **kw)
-
-
-def rest_on_face(X: np.ndarray, face: Sequence[int]) -> np.ndarray:
-    """Rigidly move node positions ``X`` (n, 3) so that ``face``'s nodes lie in z = 0 with the body above.
-
-    The face's centroid goes to the origin in x, y.  Works for any 3 nodes that span a plane with all
-    other nodes on one side (a hull face).
-    """
-    X = np.asarray(X, float)
-    a, b, c = (X[i] for i in face)
-    nrm = np.cross(b - a, c - a)
-    nn = np.linalg.norm(nrm)
-    if nn < 1e-12:
-        raise TopologyError(f"face {tuple(face)} is degenerate (collinear nodes)")
-    nrm /= nn
-    centroid = X.mean(axis=0)
-    if nrm @ (a - centroid) < 0:
-        nrm = -nrm  # outward
-    target = np.array([0.0, 0.0, -1.0])
-    v = np.cross(nrm, target)
-    s, cth = np.linalg.norm(v), float(nrm @ target)
-    if s < 1e-12:
-        R = np.eye(3) if cth > 0 else np.diag([1.0, -1.0, -1.0])
-    else:
-        K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
-        ang = np.arctan2(s, cth)
-        R = np.eye(3) + np.sin(ang) * K + (1 - np.cos(ang)) * K @ K
-    Y = X @ R.T
-    fc = Y[list(face)].mean(axis=0)
-    Y = Y - np.array([fc[0], fc[1], Y[list(face), 2].mean()])
-    return Y

@@ -27,7 +27,7 @@ def add_arguments(ap) -> None:
 
 
 def run(args) -> int:
-    from ..sweep import FormFindSpec, parse_values, sweep
+    from ..studies.sweep import FormFindSpec, parse_values, sweep
     from .formfind import parse_face
 
     params = load_params(args)

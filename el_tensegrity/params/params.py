@@ -703,6 +703,6 @@ def save_toml(params: Params, path: str | os.PathLike[str]) -> None:
     anything fails. An existing file keeps its permission bits (new files get
     0o644).
     """
-    from .atomic import write_text_atomic
+    from ..io import write_text_atomic
 
     write_text_atomic(path, dumps_toml(params))

@@ -21,6 +21,6 @@ def load_params(args):
 
 def write_json_atomic(path, data) -> None:
     """Write ``data`` as JSON to ``path`` atomically (see :mod:`el_tensegrity.atomic`)."""
-    from ..atomic import write_json_atomic as _write
+    from ..io import write_json_atomic as _write
 
     _write(path, data)

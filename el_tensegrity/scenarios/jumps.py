@@ -22,12 +22,13 @@ import time
 
 import numpy as np
 
-from .simulation import PiecewiseLinear, SimulationResult, simulate
+from ..control.actuation import PiecewiseLinear
+from ..sim.simulate import SimulationResult, simulate
+from ..topology import DEFAULT_FACE
 
 __all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
            "jump_actuation", "DEFAULT_FACE"]
 
-DEFAULT_FACE = (0, 2, 5)  # report nodes {1, 3, 6}: open face, jumping pair legs 1–7 and 6–12
 _REST_CACHE: dict = {}
 
 

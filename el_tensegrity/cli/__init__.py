@@ -1,7 +1,7 @@
 """Command-line interface ``el-tensegrity``: a thin shell over the Python API.
 
-Sub-commands live in :mod:`el_tensegrity.commands`, one module each, discovered automatically: a module
-defines ``NAME`` (the sub-command), ``HELP`` (one line), ``add_arguments(parser)`` and ``run(args) -> int``.
+Sub-commands live in this package, one module each (``info``, ``formfind``, ``sweep``, ``simulate``,
+``cache``), discovered automatically (modules starting with ``_`` are helpers): a module defines ``NAME`` (the sub-command), ``HELP`` (one line), ``add_arguments(parser)`` and ``run(args) -> int``.
 """
 
 from __future__ import annotations
@@ -11,17 +11,15 @@ import importlib
 import pkgutil
 import sys
 
-from . import __version__
+from .. import __version__
 
 
 def _commands():
-    from . import commands
-
     mods = []
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda i: i.name):
         if info.name.startswith("_"):
             continue
-        mods.append(importlib.import_module(f"{commands.__name__}.{info.name}"))
+        mods.append(importlib.import_module(f"{__name__}.{info.name}"))
     return mods
 
 
@@ -45,8 +43,8 @@ def main(argv=None) -> int:
     try:
         return int(args._run(args) or 0)
     except Exception as exc:  # noqa: BLE001 - the CLI reports errors in one line
-        from .params import ParameterError
-        from .topology import TopologyError
+        from ..params import ParameterError
+        from ..topology import TopologyError
 
         if isinstance(exc, (ParameterError, TopologyError, ValueError, FileNotFoundError)):
             print(f"el-tensegrity {args.command}: error: {exc}", file=sys.stderr)

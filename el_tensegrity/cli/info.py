@@ -15,7 +15,7 @@ def add_arguments(ap) -> None:
 
 
 def summary(params, fidelity: str = "jointed", duration: float = 1.0) -> dict:
-    from ..integrate import energy_check
+    from ..sim.integrate import energy_check
     from ..model import build_model
     from ..topology import icosahedron
 

@@ -75,15 +75,14 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .model import ENERGY_TERMS, Model, build_model
-from .topology import icosahedron
+from ..model import ENERGY_TERMS, Model, build_model
+from ..topology import DEFAULT_FACE, icosahedron, jumping_angle
 
 __all__ = [
     "StaticsError", "EquilibriumSolver", "Equilibrium", "FormFindResult", "get_solver", "solve_equilibrium",
     "formfind", "jumping_angle", "face_nodes", "STATUSES", "DEFAULT_FACE",
 ]
 
-DEFAULT_FACE = (0, 2, 5)  # report nodes {1, 3, 6}: open face, jumping pair legs 1–7 and 6–12
 STATUSES = ("converged", "joint below ground", "tipped", "collapsed", "not converged")  # increasing severity
 BCS = ("support", "contact")
 
@@ -138,17 +137,6 @@ def _check_face(topology, face) -> tuple:
         raise StaticsError(f"face = {face!r} is not allowed: must be 3 distinct 0-based node indices forming a "
                            f"face of the convex hull; open faces (2-legged jumping mode): {opened}")
     return fc
-
-
-def jumping_angle(X, a: int, b: int, c: int, f: int) -> float:
-    """Jumping angle θ (deg) of eq 2.13–2.14 from node positions ``X`` (n, 3).
-
-    ``n₁ = (a − f) × (a − b)``, ``n₂ = (a − c) × (a − b)``, ``θ = ∠(n₁, n₂)`` via ``atan2(|n₁×n₂|, n₁·n₂)``.
-    """
-    X = np.asarray(X, float).reshape(-1, 3)
-    n1 = np.cross(X[a] - X[f], X[a] - X[b])
-    n2 = np.cross(X[a] - X[c], X[a] - X[b])
-    return math.degrees(math.atan2(np.linalg.norm(np.cross(n1, n2)), float(n1 @ n2)))
 
 
 def _cross2(u, v) -> float:

@@ -1,0 +1,117 @@
+"""Plain time integration of a model's ODE on a fixed output grid (SUNDIALS through CasADi).
+
+This is the small kernel that the model-level checks (energy conservation, momentum, analytic cases) use.
+The full simulator with contact events and power balance builds on it in :mod:`el_tensegrity.simulation`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["IntegrationError", "Trajectory", "integrate", "energy_check"]
+
+
+class IntegrationError(RuntimeError):
+    """An integration failed; carries the time reached and the last good state."""
+
+    def __init__(self, message, t_fail=None, x_last=None):
+        super().__init__(message)
+        self.t_fail = t_fail
+        self.x_last = x_last
+
+
+@dataclass
+class Trajectory:
+    t: np.ndarray  # (N,)
+    x: np.ndarray  # (N, nx)
+    stats: dict
+
+    def q(self, nq):
+        return self.x[:, :nq]
+
+    def v(self, nq):
+        return self.x[:, nq:]
+
+
+_METHODS = {
+    # Adams–Moulton with functional iteration: high order, the right tool for non-stiff, conservative runs
+    "adams": ("cvodes", {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}),
+    "bdf": ("cvodes", {}),
+    "idas": ("idas", {}),
+}
+
+
+def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: float = 1e-8,
+              atol: float = 1e-10, max_num_steps: int = 10 ** 6) -> Trajectory:
+    """Integrate ``ẋ = F(x, u, p)`` with a constant torque ``u`` from ``x0`` over ``t_grid``.
+
+    ``method``: ``"idas"`` (BDF, default), ``"bdf"`` (CVODES BDF) or ``"adams"`` (CVODES Adams, non-stiff).
+    Raises :class:`IntegrationError` with the reason instead of returning NaNs.
+    """
+    if method not in _METHODS:
+        raise ValueError(f"method = {method!r} is not allowed: choose one of {sorted(_METHODS)}")
+    t_grid = np.asarray(t_grid, float)
+    if t_grid.ndim != 1 or t_grid.size < 2 or np.any(np.diff(t_grid) <= 0):
+        raise ValueError("t_grid must be a strictly increasing 1-D array with at least 2 points")
+    x0 = np.asarray(x0, float).ravel()
+    if x0.size != model.nx or not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 must be {model.nx} finite numbers")
+    u = np.zeros(model.nu) if u is None else np.asarray(u, float).ravel()
+    plugin, extra = _METHODS[method]
+    x = ca.SX.sym("x", model.nx)
+    pp = ca.SX.sym("p", model.layout.size + model.nu)
+    rhs = model["ode"](x, pp[model.layout.size:], pp[:model.layout.size])
+    opts = dict(abstol=atol, reltol=rtol, max_num_steps=max_num_steps, **extra)
+    F = ca.integrator("passive", plugin, {"x": x, "p": pp, "ode": rhs}, t_grid[0], t_grid[1:], opts)
+    try:
+        r = F(x0=x0, p=np.r_[pvec, u])
+    except RuntimeError as exc:
+        raise IntegrationError(f"{plugin} failed between t = {t_grid[0]} and {t_grid[-1]} s: {exc}",
+                               t_fail=None, x_last=x0) from exc
+    X = np.hstack([x0[:, None], r["xf"].full()]).T
+    if not np.all(np.isfinite(X)):
+        k = int(np.argmax(~np.all(np.isfinite(X), axis=1)))
+        raise IntegrationError(f"state became non-finite at t = {t_grid[k]:.6g} s", t_grid[k], X[k - 1])
+    return Trajectory(t_grid, X, dict(F.stats()))
+
+
+def energy_check(model, pvec, duration: float = 1.0, *, seed: int = 0, speed: float = 0.2,
+                 rtol: float = 1e-11, atol: float = 1e-12, n_out: int = 101) -> dict:
+    """Passive, undamped, ground-free run from a perturbed rest shape; returns the relative energy drift.
+
+    Damping entries of ``pvec`` are zeroed (so energy must be conserved exactly); the initial state is the
+    reference configuration with every end node moved 0.5 % towards the centre (a compressed, excited
+    structure) and random velocities of RMS ``speed`` m/s, projected onto the constraints.
+    """
+    lay = model.layout
+    vals = lay.unpack(pvec)
+    for k in ("cable_damping", "joint_damping", "roll_damping", "ground_damping", "member_contact_damping"):
+        vals[k] = np.zeros_like(vals[k])
+    pv = lay.pack(vals)
+    q0 = model.reference_configuration(pv)
+    X = q0.reshape(-1, 3)
+    cen = X[:model.n_end].mean(axis=0)
+    X[:model.n_end] = cen + 0.995 * (X[:model.n_end] - cen)
+    rng = np.random.default_rng(seed)
+    q, v = model.project(X.ravel(), rng.normal(scale=speed, size=model.nq), pv)
+    t = np.linspace(0.0, duration, n_out)
+    import time
+
+    t0 = time.perf_counter()
+    tr = integrate(model, np.r_[q, v], pv, t, method="adams", rtol=rtol, atol=atol)
+    wall = time.perf_counter() - t0
+    E = np.array([float(model["energy"](xk[:model.nq], xk[model.nq:], pv)[-1]) for xk in tr.x])
+    scale = max(abs(E[0]), 1e-12)
+    g = [np.max(np.abs(model["constraints"](xk[:model.nq], xk[model.nq:], pv)[0].full()))
+         for xk in tr.x] if model.n_constraints else [0.0]
+    return {
+        "energy_initial_J": float(E[0]),
+        "energy_drift_rel": float(np.max(np.abs(E - E[0])) / scale),
+        "constraint_error_max_m": float(np.max(g)),
+        "duration_s": duration,
+        "wall_time_s": wall,
+        "n_steps": int(tr.stats.get("nsteps", -1)),
+    }

@@ -1,0 +1,475 @@
+r"""Simulation: SUNDIALS IDAS on the (compiled) model, events, power balance, dense output.
+
+:func:`simulate` integrates ``ẋ = F(x, u(t), p)`` augmented with one quadrature state per dissipation
+mechanism (:data:`~el_tensegrity.model.DISSIPATION_TERMS`) and one per motor (its work), all in the *same*
+IDAS integrator, so the power balance
+
+    r(t) = E(t) − E(0) + D(t) − W(t)          (E = T + V, every term of ENERGY_TERMS)
+
+is exact bookkeeping up to the integration tolerance.  ``|r|`` above ``power_tol`` × energy scale raises a
+loud :class:`PowerBalanceWarning`.
+
+Time stepping: the run is split into *chunks* at every actuation knot (and at most ``max_chunk`` s long).
+Inside a chunk the torque is linear in time, ``u = u_a + (u_b − u_a) τ`` with τ ∈ [0, 1] the normalised
+chunk time, and ``(u_a, u_b, T)`` are integrator parameters — one integrator object per output-grid size
+serves every chunk (the DAE is written in τ with ``dx/dτ = T·F``).  Torque jumps (release) fall on chunk
+boundaries, so the integrator never steps across a discontinuity.  A controller callable is evaluated once
+per control interval (zero-order hold).
+
+Events (CasADi 3.8's integrator events are unreliable with IDAS, see the model notes) are located on the
+dense output grid and refined by re-integrating the bracketing output interval from its left state on a
+64-point sub-grid, then interpolated linearly (crossing time) and by a cubic Hermite (apex height):
+
+* ``take-off``  — the lowest node rises above the ground (no node in contact),
+* ``apex``      — the COM vertical velocity crosses zero from above while in flight,
+* ``touch-down`` — a node reaches the ground again after a take-off.
+
+A failed integration raises :class:`SimulationError` with the time, the reason and the last good state
+(the longest successful prefix of the failed chunk is found by bisection); results are never NaN.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ..control.actuation import PiecewiseLinear, piecewise_constant
+from ..model import DISSIPATION_TERMS, ENERGY_TERMS
+
+__all__ = ["simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "PiecewiseLinear",
+           "piecewise_constant", "EVENT_KINDS", "model_functions_for"]
+
+EVENT_KINDS = ("take-off", "apex", "touch-down")
+
+
+class SimulationError(RuntimeError):
+    """An integration failed.  ``t_fail`` (s), ``reason`` and ``x_last`` (last good state) are attributes;
+    ``partial`` holds the :class:`SimulationResult` up to the last good output point (or None)."""
+
+    def __init__(self, message, t_fail=None, reason="", x_last=None, partial=None):
+        super().__init__(message)
+        self.t_fail = t_fail
+        self.reason = reason
+        self.x_last = x_last
+        self.partial = partial
+
+
+class PowerBalanceWarning(UserWarning):
+    """The power-balance residual of a run exceeded its tolerance."""
+
+
+# ------------------------------------------------------------------------------------------------ result
+@dataclass
+class SimulationResult:
+    """Dense output of :func:`simulate` (arrays indexed by output time first)."""
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    nq: int
+    extras: dict
+    energy: dict  # term -> (N,) J, plus "total"
+    dissipated: dict  # mechanism -> (N,) cumulative J
+    motor_work: np.ndarray  # (N, nu) cumulative J
+    events: list
+    power_residual: np.ndarray  # (N,) J
+    energy_scale: float
+    stats: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    @property
+    def q(self):
+        return self.x[:, :self.nq]
+
+    @property
+    def v(self):
+        return self.x[:, self.nq:]
+
+    def __getattr__(self, name):
+        ex = self.__dict__.get("extras", {})
+        if name in ex:
+            return ex[name]
+        raise AttributeError(f"SimulationResult has no field {name!r}; dense outputs: {sorted(ex)}")
+
+    @property
+    def power_balance_residual_J(self) -> float:
+        return float(np.max(np.abs(self.power_residual)))
+
+    @property
+    def power_balance_relative(self) -> float:
+        return self.power_balance_residual_J / self.energy_scale
+
+    def event(self, kind: str, occurrence: int = 0):
+        """The ``occurrence``-th event of ``kind`` (dict with ``t``, ``com_z`` …) or None."""
+        if kind not in EVENT_KINDS:
+            raise ValueError(f"event kind {kind!r} is not allowed: choose one of {EVENT_KINDS}")
+        evs = [e for e in self.events if e["kind"] == kind]
+        return evs[occurrence] if len(evs) > occurrence else None
+
+    def at(self, t: float) -> np.ndarray:
+        """State at time ``t`` by linear interpolation of the dense output."""
+        if not (self.t[0] <= t <= self.t[-1]):
+            raise ValueError(f"t = {t} s is outside the simulated span [{self.t[0]}, {self.t[-1]}] s")
+        return np.array([np.interp(t, self.t, self.x[:, k]) for k in range(self.x.shape[1])])
+
+
+# ------------------------------------------------------------------------------------------------ functions
+def model_functions_for(model, mode: str = "compiled", names=("ode_power",), progress: bool = False) -> dict:
+    """The model Functions used by the simulator: compiled (content-hash cached C, via
+    :mod:`el_tensegrity.compiled`) or the interpreted SX Functions."""
+    if mode not in ("compiled", "interpreted"):
+        raise ValueError(f"mode = {mode!r} is not allowed: choose 'compiled' or 'interpreted'")
+    if mode == "interpreted":
+        return {n: model[n] for n in names}
+    try:
+        from ..codegen import model_functions
+    except ImportError as exc:  # pragma: no cover - depends on the compiled-functions module
+        warnings.warn(f"compiled model functions unavailable ({exc}); using the interpreted functions",
+                      RuntimeWarning, stacklevel=3)
+        return {n: model[n] for n in names}
+    return model_functions(model, mode="compiled", names=list(names), progress=progress,
+                           derivatives={n: ("jac",) for n in names})
+
+
+def _integrator(model, mode: str, n_out: int, rtol: float, atol: float, max_num_steps: int,
+                max_step: float | None):
+    """IDAS integrator over τ ∈ [0, 1] with ``n_out`` outputs; cached on the model."""
+    cache = model.__dict__.setdefault("_sim_integrators", {})
+    key = (mode, n_out, rtol, atol, max_num_steps, max_step)
+    if key in cache:
+        return cache[key]
+    fn = model_functions_for(model, mode, progress=True)["ode_power"]
+    nx, nu, npar = model.nx, model.nu, model.layout.size
+    n_pow = len(DISSIPATION_TERMS) + nu
+    xa = ca.MX.sym("x", nx + n_pow)
+    P = ca.MX.sym("P", npar + 2 * nu + 1)
+    tau = ca.MX.sym("tau")
+    pv, ua, ub, T = P[:npar], P[npar:npar + nu], P[npar + nu:npar + 2 * nu], P[-1]
+    u = ua + (ub - ua) * tau
+    xdot, pw = fn(xa[:nx], u, pv)
+    rhs = T * ca.vertcat(xdot, pw)
+    grid = np.linspace(0.0, 1.0, n_out + 1)[1:]
+    # calc_ic stays on: IDAS then computes the consistent ẋ(0) (with ẋ(0) = 0 the first step fails)
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_num_steps, "show_eval_warnings": False,
+            "linear_solver": "csparse"}
+    if max_step is not None:
+        opts["max_step_size"] = float(max_step)
+    F = ca.integrator(f"sim_{n_out}", "idas", {"x": xa, "p": P, "t": tau, "ode": rhs}, 0.0, grid, opts)
+    cache[key] = F
+    return F
+
+
+def _bucket(n: int) -> int:
+    """Round an output count up to 1, 2, 3, 4, 6, 8, 12, 16, … (few integrator objects, ≤ 50 % denser)."""
+    if n <= 2:
+        return max(n, 1)
+    e = 2 ** int(math.floor(math.log2(n)))
+    for c in (e, 3 * e // 2, 2 * e):
+        if c >= n:
+            return c
+    return 2 * e
+
+
+# ------------------------------------------------------------------------------------------------ simulate
+def _normalise_actuation(actuation, nu, t0, tf):
+    if actuation is None:
+        return PiecewiseLinear([t0], np.zeros((1, nu))), None
+    if callable(actuation) and not isinstance(actuation, PiecewiseLinear):
+        return None, actuation
+    if isinstance(actuation, tuple) and len(actuation) == 2:
+        actuation = PiecewiseLinear(*actuation)
+    if isinstance(actuation, PiecewiseLinear):
+        if actuation.U.shape[1] != nu:
+            raise ValueError(f"actuation has {actuation.U.shape[1]} torques per knot, the model has {nu} motors")
+        return actuation, None
+    arr = np.asarray(actuation, float).ravel()
+    if arr.size != nu or not np.all(np.isfinite(arr)):
+        raise ValueError(f"actuation must be None, {nu} finite torques, a PiecewiseLinear, a (t, U) table or "
+                         f"a callable controller(t, q, v) -> u; got {actuation!r}")
+    return PiecewiseLinear([t0], arr[None, :]), None
+
+
+def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str = "compiled",
+             rtol: float = 1e-6, atol: float = 1e-9, dt_out: float = 1e-3, stop_at: str | None = None,
+             stop_delay: float = 0.0, max_chunk: float = 1.0, control_dt: float = 1e-3,
+             power_tol: float = 1e-4, max_num_steps: int = 200000, max_step: float | None = None,
+             project: bool = True, progress: bool = False, detect_events: bool = True) -> SimulationResult:
+    """Simulate ``model`` from ``x0`` over ``t_span``.
+
+    Parameters
+    ----------
+    params : a :class:`~el_tensegrity.params.Params` or the runtime parameter vector.
+    x0 : initial state ``[q; v]`` (projected onto the rigid-member constraints unless ``project=False``).
+    actuation : None (no torque), ``nu`` constant torques, a :class:`PiecewiseLinear` (or a ``(t, U)``
+        table; :func:`piecewise_constant` for zero-order-hold samples) or a controller ``f(t, q, v) -> u``
+        evaluated every ``control_dt`` s and held in between.
+    mode : ``"compiled"`` (generated C, cached) or ``"interpreted"`` (CasADi SX virtual machine).
+    rtol, atol : IDAS tolerances; ``dt_out`` the dense-output spacing (s).
+    stop_at : stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
+        ``stop_delay`` s after it.
+    power_tol : relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
+    progress : print the simulated time to stderr after every chunk.
+    """
+    t_wall0 = time.perf_counter()
+    t0, tf = (float(v) for v in t_span)
+    if not (math.isfinite(t0) and math.isfinite(tf) and tf > t0):
+        raise ValueError(f"t_span = {t_span!r} is not allowed: need finite t0 < tf")
+    for nm, val in (("rtol", rtol), ("atol", atol), ("dt_out", dt_out), ("max_chunk", max_chunk),
+                    ("control_dt", control_dt), ("power_tol", power_tol)):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise ValueError(f"{nm} = {val!r} is not allowed: must be a finite number > 0")
+    if stop_at is not None and stop_at not in EVENT_KINDS:
+        raise ValueError(f"stop_at = {stop_at!r} is not allowed: choose one of {EVENT_KINDS} or None")
+    if stop_delay < 0:
+        raise ValueError(f"stop_delay = {stop_delay} is not allowed: must be >= 0 s")
+    pv = params if isinstance(params, np.ndarray) else model.parameters(params)
+    pv = np.asarray(pv, float).ravel()
+    if pv.size != model.layout.size:
+        raise ValueError(f"parameter vector has {pv.size} entries, the model expects {model.layout.size}")
+    x0 = np.asarray(x0, float).ravel()
+    if x0.size != model.nx or not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 must be {model.nx} finite numbers (q then v), got {x0.size} entries")
+    if project:
+        q0, v0 = model.project(x0[:model.nq], x0[model.nq:], pv)
+        x0 = np.r_[q0, v0]
+    table, controller = _normalise_actuation(actuation, model.nu, t0, tf)
+    nx, nu = model.nx, model.nu
+    n_pow = len(DISSIPATION_TERMS) + nu
+
+    # chunk boundaries
+    if controller is not None:
+        n_ctrl = int(math.ceil((tf - t0) / control_dt - 1e-9))
+        bounds = list(np.linspace(t0, tf, n_ctrl + 1))
+    else:
+        knots = sorted({float(t) for t in table.t if t0 < t < tf})
+        bounds = [t0] + knots + [tf]
+        fine = [bounds[0]]
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            n = max(1, int(math.ceil((b - a) / max_chunk - 1e-9)))
+            fine += list(np.linspace(a, b, n + 1)[1:])
+        bounds = fine
+
+    ts, xs, us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
+    u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
+    us.append(np.asarray(u_first, float).ravel())
+    n_steps = 0
+    events: list = []
+    ev_state = _EventState()
+    stop_time = None
+    int_opts = (rtol, atol, max_num_steps, max_step)
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        T = b - a
+        n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
+        xa = xs[-1]
+        if controller is not None:
+            ua = np.asarray(controller(a, xa[:model.nq], xa[nx // 2:nx]), float).ravel()
+            if ua.size != nu or not np.all(np.isfinite(ua)):
+                raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
+            ub = ua
+        else:
+            ua, ub = table(a, "right"), table(b, "left")
+        F = _integrator(model, mode, n_out, *int_opts)
+        Pc = np.r_[pv, ua, ub, T]
+        X = _run_chunk(F, model, mode, xa, Pc, a, T, n_out, int_opts)
+        n_steps += X[1]
+        Xc = X[0]
+        tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
+        uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
+        ts.extend(tc)
+        xs.extend(Xc)
+        us.extend(uc)
+        if detect_events:
+            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]), _refiner(
+                model, mode, pv, ua, ub, a, T, int_opts))
+            events.extend(new)
+            if stop_at and stop_time is None:
+                hit = [e for e in new if e["kind"] == stop_at]
+                if hit:
+                    stop_time = hit[0]["t"] + stop_delay
+        if progress:
+            print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
+        if stop_time is not None and ts[-1] >= stop_time:
+            break
+    t_arr = np.array(ts)
+    X_arr = np.array(xs)
+    U_arr = np.array(us)
+    if stop_time is not None and stop_time < t_arr[-1]:
+        keep = t_arr <= stop_time
+        k = int(np.sum(keep))
+        ue = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], U_arr[k - 1:k + 1, c]) for c in range(nu)])
+        xe = X_arr[k - 1]
+        if t_arr[k - 1] < stop_time:
+            # integrate the last piece to the stop time (the torque is linear inside an output interval), so
+            # the final state — and the power balance there — is the integrator's, not an interpolation
+            h = stop_time - t_arr[k - 1]
+            F1 = _integrator(model, mode, 1, *int_opts)
+            Xe, n1 = _run_chunk(F1, model, mode, X_arr[k - 1], np.r_[pv, U_arr[k - 1], ue, h], t_arr[k - 1], h, 1,
+                                int_opts)
+            xe, n_steps = Xe[-1], n_steps + n1
+        t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
+        X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
+        U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
+        events = [e for e in events if e["t"] <= stop_time]
+    res = _assemble(model, pv, t_arr, X_arr, U_arr, events, power_tol)
+    res.stats = {"n_steps": n_steps, "n_chunks": len(bounds) - 1, "mode": mode, "rtol": rtol, "atol": atol}
+    res.wall_time_s = time.perf_counter() - t_wall0
+    return res
+
+
+def _run_chunk(F, model, mode, xa, Pc, a, T, n_out, int_opts):
+    """Integrate one chunk; on failure find the last good output by bisection and raise."""
+    try:
+        r = F(x0=xa, p=Pc)
+        Xc = r["xf"].full().T
+        stats = F.stats()
+        ok = np.all(np.isfinite(Xc))
+        reason = "the state became non-finite"
+    except RuntimeError as exc:
+        ok, Xc, stats = False, None, {}
+        reason = str(exc).strip().splitlines()[-1][:300]
+    if ok:
+        return Xc, int(stats.get("nsteps", 0) or 0)
+    # bisection for the longest good prefix (resolution: one output interval)
+    lo, hi = 0, n_out  # lo outputs known good, hi fails
+    x_last, t_last = xa, a
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        Fm = _integrator(model, mode, 1, *int_opts)
+        try:
+            Pm = Pc.copy()
+            nu = model.nu
+            npar = model.layout.size
+            ua, ub = Pc[npar:npar + nu], Pc[npar + nu:npar + 2 * nu]
+            Pm[npar + nu:npar + 2 * nu] = ua + (ub - ua) * mid / n_out
+            Pm[-1] = T * mid / n_out
+            xm = Fm(x0=xa, p=Pm)["xf"].full().ravel()
+            good = np.all(np.isfinite(xm))
+        except RuntimeError:
+            good = False
+        if good:
+            lo, x_last, t_last = mid, xm, a + T * mid / n_out
+        else:
+            hi = mid
+    t_fail = a + T * hi / n_out
+    raise SimulationError(f"integration failed between t = {t_last:.6g} s and t = {t_fail:.6g} s: {reason}. "
+                          f"Last good state at t = {t_last:.6g} s (attribute x_last).",
+                          t_fail=t_fail, reason=reason, x_last=x_last[:model.nx])
+
+
+def _refiner(model, mode, pv, ua, ub, a, T, int_opts, n_sub: int = 64):
+    """Return f(t_left, x_left, dt) -> (t_sub, X_sub): re-integration of one output interval on a fine grid."""
+    def refine(tl, xl, dt):
+        F = _integrator(model, mode, n_sub, *int_opts)
+        s0, s1 = (tl - a) / T, (tl + dt - a) / T
+        u0, u1 = ua + (ub - ua) * s0, ua + (ub - ua) * s1
+        X = F(x0=xl, p=np.r_[pv, u0, u1, dt])["xf"].full().T
+        return tl + dt * np.linspace(0, 1, n_sub + 1), np.vstack([xl[None, :], X])
+    return refine
+
+
+class _EventState:
+    """Tracks the contact phase across chunks and locates events in each new chunk of output."""
+
+    def __init__(self):
+        self.in_flight = None  # unknown until the first sample
+        self.took_off = False
+        self.apex_done = False
+
+    @staticmethod
+    def _signals(model, pv, X):
+        nq = model.nq
+        z = X[:, 2:nq:3]
+        zmin = z.min(axis=1)
+        m = model.functions["mass_matrix"](pv).full()[::3, ::3].sum(axis=1)
+        vz_com = X[:, nq + 2:2 * nq:3] @ m / m.sum()
+        z_com = z @ m / m.sum()
+        return zmin, vz_com, z_com
+
+    def scan(self, model, pv, t, X, refine):
+        out = []
+        zmin, vz, zc = self._signals(model, pv, X[:, :model.nx])
+        if self.in_flight is None:
+            self.in_flight = bool(zmin[0] > 0)
+        for k in range(len(t) - 1):
+            if not self.in_flight and zmin[k + 1] > 0:
+                out.append(self._locate("take-off", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
+                self.in_flight, self.took_off, self.apex_done = True, True, False
+            elif self.in_flight and zmin[k + 1] <= 0:
+                out.append(self._locate("touch-down", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
+                self.in_flight = False
+            if self.in_flight and self.took_off and not self.apex_done and vz[k] > 0 >= vz[k + 1]:
+                out.append(self._locate("apex", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
+                self.apex_done = True
+        return out
+
+    def _locate(self, kind, model, pv, tl, xl, dt, refine):
+        ts, Xs = refine(tl, xl, dt)
+        zmin, vz, zc = self._signals(model, pv, Xs[:, :model.nx])
+        if kind == "touch-down":
+            idx = np.where(zmin[1:] <= 0)[0]
+        elif kind == "apex":
+            idx = np.where(vz[1:] <= 0)[0]
+        else:
+            idx = np.where(zmin[1:] > 0)[0]
+        j = int(idx[0]) if idx.size else len(ts) - 2
+        sig = vz if kind == "apex" else zmin  # the crossing of this signal through zero
+        s = 1.0 if sig[j + 1] == sig[j] else float(np.clip(sig[j] / (sig[j] - sig[j + 1]), 0, 1))
+        te = ts[j] + s * (ts[j + 1] - ts[j])
+        xe = (1 - s) * Xs[j] + s * Xs[j + 1]
+        h = ts[j + 1] - ts[j]
+        # cubic Hermite of the COM height (velocity from the state) at the located time
+        z0, z1, v0, v1 = zc[j], zc[j + 1], vz[j], vz[j + 1]
+        h00, h10, h01, h11 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+        z_e = h00 * z0 + h10 * h * v0 + h01 * z1 + h11 * h * v1
+        return {"kind": kind, "t": float(te), "com_z": float(z_e), "com_vz": float((1 - s) * v0 + s * v1),
+                "x": xe[:model.nx]}
+
+
+# ------------------------------------------------------------------------------------------------ assembly
+def _assemble(model, pv, t, X, U, events, power_tol) -> SimulationResult:
+    nx, nq, nu = model.nx, model.nq, model.nu
+    N = t.size
+    Q, V = X[:, :nq].T, X[:, nq:nx].T
+    P = np.repeat(pv[:, None], N, axis=1)
+    F = model.functions
+
+    def mp(name, *args):
+        out = F[name].map(N)(*args)
+        out = out if isinstance(out, (tuple, list)) else (out,)
+        return [o.full().T for o in out]
+
+    e_out = mp("energy", Q, V, P)
+    energy = {nm: e_out[k].ravel() for k, nm in enumerate(list(ENERGY_TERMS) + ["total"])}
+    a, lam = mp("dynamics", Q, V, U.T, P)
+    alpha = mp("joint_angles", Q, P)[0]
+    length, tension, taut = mp("cables", Q, V, P)
+    fn, depth = mp("contact", Q, V, P)
+    com, com_vel, _ = mp("com", Q, V, P)
+    md, mf = mp("member_contact", Q, V, P)
+    nd = len(DISSIPATION_TERMS)
+    diss = {nm: X[:, nx + k].copy() for k, nm in enumerate(DISSIPATION_TERMS)}
+    W = X[:, nx + nd:nx + nd + nu].copy()
+    D_tot = sum(diss.values())
+    resid = energy["total"] - energy["total"][0] + D_tot - W.sum(axis=1)
+    T = energy["kinetic"]
+    Vtot = energy["total"] - T
+    scale = max(float(np.max(T)), float(np.max(np.abs(Vtot - Vtot[0]))), float(D_tot[-1]),
+                float(np.sum(np.abs(W[-1]))), 1e-9)
+    extras = {"a": a, "lam": lam, "joint_angles": alpha, "cable_length": length, "cable_tension": tension,
+              "cable_taut": taut, "normal_force": fn, "depth": depth, "com": com, "com_vel": com_vel,
+              "member_distance": md, "member_force": mf, "dissipated_total": D_tot}
+    res = SimulationResult(t=t, x=X[:, :nx], u=U, nq=nq, extras=extras, energy=energy, dissipated=diss,
+                           motor_work=W, events=events, power_residual=resid, energy_scale=scale)
+    rel = res.power_balance_relative
+    if not np.isfinite(rel) or rel > power_tol:
+        warnings.warn(f"POWER BALANCE VIOLATED: max |E(t) - E(0) + D(t) - W(t)| = {res.power_balance_residual_J:.3e} J"
+                      f" = {rel:.2e} of the energy scale {scale:.3g} J (tolerance {power_tol:.1e}); tighten rtol/atol "
+                      f"or check the model", PowerBalanceWarning, stacklevel=3)
+    return res

@@ -1,0 +1,358 @@
+"""Parameter sweeps: one facility for every 1-D or 2-D study (report chapter 2 figures), run in parallel.
+
+``sweep(fn_or_spec, {"joint_stiffness_Nm_per_rad": values}, executor=None)`` evaluates ``fn(params)`` at
+every grid point (``params = base.replace(field=value, ...)``) and returns a :class:`SweepResult`.
+
+* ``fn_or_spec``: a :class:`FormFindSpec` (relaxed + compressed form finding, records
+  :meth:`FormFindResult.summary`) or any picklable callable ``Params -> dict`` of scalars (or returning an
+  object with ``summary()``).
+* ``grid``: 1 or 2 :class:`~el_tensegrity.params.Params` field names → values.  Every point's Params is
+  validated *before* any work starts, so a bad value fails at once with the field, value and range.
+* ``executor``: anything with the :class:`concurrent.futures.Executor` interface (``submit`` returning
+  futures) — e.g. a ``ThreadPoolExecutor``, a Dask ``distributed.Client.get_executor()`` or an MPI pool —
+  is used as given and not shut down.  Default: a local ``ProcessPoolExecutor`` with ``max_workers=2``.
+  Each worker process builds the model and its solvers once (:func:`statics.get_solver` caches per
+  process) and reuses them for all its points.
+* A point that raises is recorded with its ``error`` message; the sweep goes on.  Progress (points done,
+  elapsed, ETA) is shown on stderr.
+* :meth:`SweepResult.save` writes CSV, JSON and PNG plots atomically.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import io
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..io import atomic_path, jsonable as _jsonable
+from ..params import FIELD_RULES, ParameterError, Params, preset
+from ..statics import StaticsError, formfind, get_solver
+from ..topology import DEFAULT_FACE
+
+__all__ = ["FormFindSpec", "SweepResult", "sweep", "parse_values", "DEFAULT_METRICS"]
+
+#: Metrics plotted by default for a form-finding sweep (report figs 2.7–2.14).
+DEFAULT_METRICS = ("alpha_jump_relaxed_deg", "alpha_jump_compressed_deg", "theta_deg",
+                   "joint_clearance_relaxed_m", "joint_clearance_compressed_m", "U_J", "h_estimate_m")
+
+
+@dataclass(frozen=True)
+class FormFindSpec:
+    """Picklable description of a form-finding evaluation: ``spec(params) -> summary dict``."""
+
+    base: Params | None = None
+    fidelity: str = "jointed"
+    bc: str = "support"
+    face: tuple = DEFAULT_FACE
+    torque: float | None = None  # N·m on the jumping pair; None = params.motor_torque_Nm
+
+    def __post_init__(self):
+        if self.fidelity not in ("jointed", "lumped"):
+            raise StaticsError(f"fidelity = {self.fidelity!r} is not allowed: choose 'jointed' or 'lumped'")
+        if self.bc not in ("support", "contact"):
+            raise StaticsError(f"bc = {self.bc!r} is not allowed: choose 'support' or 'contact'")
+        object.__setattr__(self, "face", tuple(int(i) for i in self.face))
+
+    def base_params(self) -> Params:
+        return self.base if self.base is not None else preset("optimal")
+
+    def warm(self) -> None:
+        """Build the cached solver in this process (forked workers inherit it)."""
+        get_solver(self.fidelity, self.bc, self.face)
+
+    def __call__(self, params: Params) -> dict:
+        return formfind(params, self.torque, fidelity=self.fidelity, bc=self.bc, face=self.face).summary()
+
+
+def parse_values(text: str) -> np.ndarray:
+    """``"a:b:n"`` → ``linspace(a, b, n)``; ``"v1,v2,..."`` → those values."""
+    s = str(text).strip()
+    try:
+        if ":" in s:
+            parts = s.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1:
+                raise ValueError
+            return np.linspace(a, b, n)
+        vals = np.array([float(v) for v in s.split(",") if v.strip()])
+        if vals.size == 0:
+            raise ValueError
+        return vals
+    except ValueError:
+        raise ParameterError(f"values = {text!r} is not allowed: use 'start:stop:n' (n >= 1 points) or a "
+                             f"comma-separated list of numbers") from None
+
+
+def _check_grid(grid: Mapping[str, Sequence[float]]) -> tuple[list[str], list[np.ndarray]]:
+    if not isinstance(grid, Mapping) or not 1 <= len(grid) <= 2:
+        raise ParameterError(f"grid = {grid!r} is not allowed: give a mapping of 1 or 2 Params field names to values")
+    names, values = [], []
+    for nm, vals in grid.items():
+        if nm not in FIELD_RULES:
+            raise ParameterError(f"sweep parameter {nm!r} is not a Params field; allowed: {', '.join(FIELD_RULES)}",
+                                 field=str(nm))
+        if isinstance(vals, str):
+            vals = [vals]
+        try:
+            v = np.atleast_1d(np.asarray(vals, dtype=float))
+        except (TypeError, ValueError):
+            v = np.atleast_1d(np.asarray(list(vals), dtype=object))  # e.g. attached_mass_placement
+        if v.ndim != 1 or v.size == 0:
+            raise ParameterError(f"values of {nm!r} must be a non-empty 1-D sequence", field=nm)
+        names.append(nm)
+        values.append(v)
+    return names, values
+
+
+def _value(v):
+    return float(v) if isinstance(v, (int, float, np.integer, np.floating)) else v
+
+
+def _evaluate_point(fn, params: Params) -> dict:
+    """Worker: evaluate one point; never raises (errors are recorded)."""
+    t0 = time.perf_counter()
+    try:
+        out = fn(params)
+        if hasattr(out, "summary"):
+            out = out.summary()
+        if not isinstance(out, Mapping):
+            raise TypeError(f"sweep function returned {type(out).__name__}, expected a dict of scalars")
+        rec = dict(out)
+        rec["error"] = None
+    except Exception as exc:  # noqa: BLE001 - recorded per point
+        rec = {"error": f"{type(exc).__name__}: {exc}"}
+    rec["wall_time_s"] = time.perf_counter() - t0
+    rec["worker_pid"] = os.getpid()
+    return rec
+
+
+class _Progress:
+    def __init__(self, total: int, label: str, enabled: bool, stream=None):
+        self.total, self.label, self.enabled = total, label, enabled
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self.done = 0
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._last_pct = -1
+
+    def update(self, n_errors: int = 0):
+        self.done += 1
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * (self.total - self.done)
+        width = 30
+        fill = int(width * self.done / self.total)
+        line = (f"{self.label} [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} points, "
+                f"{el:.1f} s elapsed, ETA {eta:.1f} s" + (f", {n_errors} errors" if n_errors else ""))
+        pct = int(10 * self.done / self.total)
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if self.done == self.total else ""))
+            self.stream.flush()
+        elif pct != self._last_pct or self.done == self.total:
+            self._last_pct = pct
+            self.stream.write(line + "\n")
+            self.stream.flush()
+
+
+def _atomic_write(path: Path, write: Callable[[Any], None], binary: bool = False) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
+            write(fh)
+
+
+@dataclass
+class SweepResult:
+    """Records of a sweep, in grid order (C order: the last parameter varies fastest)."""
+
+    names: list
+    values: list
+    records: list
+    base: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(len(v) for v in self.values)
+
+    def keys(self) -> list[str]:
+        out = []
+        for r in self.records:
+            for k in r:
+                if k not in out:
+                    out.append(k)
+        return out
+
+    def column(self, key: str, *, only_status: Sequence[str] | None = None) -> np.ndarray:
+        """Values of ``key`` (float array; NaN where missing, None or failed).  With ``only_status``, points
+        whose ``status`` is not in it are NaN too."""
+        out = np.full(len(self.records), np.nan)
+        for i, r in enumerate(self.records):
+            v = r.get(key)
+            if only_status is not None and r.get("status") not in only_status:
+                continue
+            if isinstance(v, (bool, np.bool_)):
+                v = float(v)
+            if isinstance(v, (int, float, np.floating, np.integer)) and v is not None:
+                out[i] = float(v)
+        return out
+
+    def table(self, key: str, **kw) -> np.ndarray:
+        """``column`` reshaped to the grid (2-D for a 2-parameter sweep)."""
+        return self.column(key, **kw).reshape(self.shape)
+
+    def statuses(self) -> list:
+        return [r.get("status", "error" if r.get("error") else None) for r in self.records]
+
+    @property
+    def n_errors(self) -> int:
+        return sum(1 for r in self.records if r.get("error"))
+
+    # ------------------------------------------------------------------------------------------ output
+    def to_csv(self, path) -> Path:
+        keys = self.keys()
+
+        def write(fh):
+            w = csv.writer(fh)
+            w.writerow(keys)
+            for r in self.records:
+                w.writerow(["" if r.get(k) is None else r.get(k) for k in keys])
+
+        _atomic_write(Path(path), write)
+        return Path(path)
+
+    def to_dict(self) -> dict:
+        return _jsonable({"names": self.names, "values": [list(v) for v in self.values], "shape": list(self.shape),
+                          "records": self.records, "base_params": self.base, "info": self.info})
+
+    def to_json(self, path) -> Path:
+        data = self.to_dict()
+        _atomic_write(Path(path), lambda fh: (json.dump(data, fh, indent=1, sort_keys=False), fh.write("\n")))
+        return Path(path)
+
+    def plot(self, path, metrics: Sequence[str] | None = None, title: str | None = None) -> Path:
+        """PNG of ``metrics`` against the (first) swept parameter; one curve per value of the second.
+        Points whose status is not 'converged' are drawn as hollow markers."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        keys = self.keys()
+        metrics = [k for k in (metrics or DEFAULT_METRICS) if k in keys] or \
+            [k for k in keys if k not in self.names and k not in ("error", "wall_time_s", "worker_pid")
+             and np.any(np.isfinite(self.column(k)))][:6]
+        n = max(len(metrics), 1)
+        ncol = min(n, 2 if n <= 4 else 3)
+        nrow = math.ceil(n / ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(5.0 * ncol, 3.4 * nrow), squeeze=False)
+        x0 = self.values[0]
+        try:
+            x = np.asarray(x0, float)
+        except (TypeError, ValueError):
+            x = np.arange(len(x0), dtype=float)
+        ok = np.array([s == "converged" for s in self.statuses()]).reshape(self.shape)
+        for ax, key in zip(axes.flat, metrics):
+            Y = self.table(key)
+            if Y.ndim == 1:
+                Y, OK, labels = Y[:, None], ok[:, None], [None]
+            else:
+                OK, labels = ok, [f"{self.names[1]} = {v:g}" for v in self.values[1]]
+            for j in range(Y.shape[1]):
+                line, = ax.plot(x, Y[:, j], "-", label=labels[j])
+                ax.plot(x[OK[:, j]], Y[OK[:, j], j], "o", color=line.get_color(), ms=3.5)
+                ax.plot(x[~OK[:, j]], Y[~OK[:, j], j], "o", mfc="none", color=line.get_color(), ms=5)
+            ax.set_xlabel(self.names[0])
+            ax.set_ylabel(key)
+            ax.grid(True, alpha=0.3)
+            if labels[0] is not None and len(labels) <= 8:
+                ax.legend(fontsize=7)
+        for ax in list(axes.flat)[len(metrics):]:
+            ax.axis("off")
+        fig.suptitle(title or f"sweep over {' × '.join(self.names)} (hollow: status not 'converged')", fontsize=10)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        _atomic_write(Path(path), lambda fh: fh.write(buf.getvalue()), binary=True)
+        return Path(path)
+
+    def save(self, out_dir, stem: str = "sweep", metrics: Sequence[str] | None = None) -> dict:
+        """Write ``<stem>.csv``, ``<stem>.json`` and ``<stem>.png`` into ``out_dir`` (atomically)."""
+        out = Path(out_dir)
+        return {"csv": str(self.to_csv(out / f"{stem}.csv")), "json": str(self.to_json(out / f"{stem}.json")),
+                "png": str(self.plot(out / f"{stem}.png", metrics))}
+
+
+def _default_executor(max_workers: int):
+    methods = mp.get_all_start_methods()
+    ctx = mp.get_context("fork") if "fork" in methods else None
+    return cf.ProcessPoolExecutor(max_workers=max_workers, mp_context=ctx)
+
+
+def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | None = None, executor=None,
+          max_workers: int = 2, progress: bool = True, out: str | os.PathLike | None = None,
+          stem: str = "sweep", label: str = "sweep") -> SweepResult:
+    """Evaluate ``fn_or_spec`` over a 1-D or 2-D grid of Params fields (see the module docstring)."""
+    fn = fn_or_spec
+    if not callable(fn):
+        raise TypeError(f"fn_or_spec must be a FormFindSpec or a callable Params -> dict, got {type(fn).__name__}")
+    if base is None:
+        base = fn.base_params() if isinstance(fn, FormFindSpec) else preset("optimal")
+    if not isinstance(base, Params):
+        raise TypeError(f"base must be Params, got {type(base).__name__}")
+    if isinstance(max_workers, bool) or not isinstance(max_workers, int) or max_workers < 1:
+        raise ParameterError(f"max_workers = {max_workers!r} is not allowed: must be an integer >= 1")
+    names, values = _check_grid(grid)
+    mesh = np.meshgrid(*values, indexing="ij")
+    points = [tuple(m.flat[i] for m in mesh) for i in range(mesh[0].size)]
+    params = []
+    for pt in points:  # validate every point before any work starts
+        ch = {nm: _value(v) for nm, v in zip(names, pt)}
+        try:
+            params.append(base.replace(**ch))
+        except ParameterError as exc:
+            raise ParameterError(f"sweep point {ch}: {exc}", field=exc.field) from None
+    own = executor is None
+    if own:
+        if isinstance(fn, FormFindSpec):
+            fn.warm()  # forked workers inherit the built solver
+        executor = _default_executor(max_workers)
+    bar = _Progress(len(points), label, progress)
+    t0 = time.perf_counter()
+    records: list = [None] * len(points)
+    n_err = 0
+    try:
+        futs = {executor.submit(_evaluate_point, fn, p): i for i, p in enumerate(params)}
+        for fut in cf.as_completed(futs):
+            i = futs[fut]
+            try:
+                rec = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. a worker died
+                rec = {"error": f"{type(exc).__name__}: {exc}"}
+            records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
+            n_err += bool(rec.get("error"))
+            bar.update(n_err)
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+    info = {"wall_time_s": time.perf_counter() - t0, "n_points": len(points), "n_errors": n_err,
+            "executor": type(executor).__name__, "max_workers": max_workers if own else None,
+            "function": repr(fn)}
+    res = SweepResult(names, [np.asarray(v) for v in values], records, base.to_dict(), info)
+    if out is not None:
+        res.info["files"] = res.save(out, stem)
+    return res
