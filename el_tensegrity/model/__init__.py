@@ -9,5 +9,6 @@ higher layers, never plotting.
 """
 
 from .assemble import DISSIPATION_TERMS, ENERGY_TERMS, Model, build_model  # noqa: F401
+from .options import CABLE_LAWS, FIDELITIES, check_option  # noqa: F401
 
-__all__ = ["Model", "build_model", "ENERGY_TERMS", "DISSIPATION_TERMS"]
+__all__ = ["Model", "build_model", "ENERGY_TERMS", "DISSIPATION_TERMS", "FIDELITIES", "CABLE_LAWS", "check_option"]

@@ -62,6 +62,7 @@ import casadi as ca
 import numpy as np
 
 from . import symbolic as sym
+from .options import CABLE_LAWS, FIDELITIES, check_option
 from .contact import MEMBER_DAMPING_RAMP, member_pairs, member_segments, segment_distance
 from ..params.layout import ParameterLayout, make_layout, parameter_vector
 from ..topology import Topology, icosahedron
@@ -574,10 +575,8 @@ def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed"
         topology = icosahedron()
     if not isinstance(topology, Topology):
         raise TypeError(f"topology must be a Topology, got {type(topology).__name__}")
-    if fidelity not in ("jointed", "lumped"):
-        raise ValueError(f"fidelity = {fidelity!r} is not allowed: choose 'jointed' or 'lumped'")
-    if cable_law not in ("exact", "smooth"):
-        raise ValueError(f"cable_law = {cable_law!r} is not allowed: choose 'exact' or 'smooth'")
+    check_option("fidelity", fidelity, FIDELITIES)
+    check_option("cable_law", cable_law, CABLE_LAWS)
     if member_contact is None:
         member_contact = bool(ground)
     return Model(topology, fidelity, cable_law, bool(ground), bool(member_contact))
