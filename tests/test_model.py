@@ -405,7 +405,7 @@ def test_bad_parameter_vector(jointed, optimal):
         jointed.parameters(optimal, overrides={"cable_rest_length": np.ones(3)})
     with pytest.raises(ValueError, match="NaN or inf"):
         jointed.parameters(optimal, overrides={"joint_stiffness": np.full(6, np.nan)})
-    with pytest.raises(ValueError, match="expected 145"):
+    with pytest.raises(ValueError, match=f"expected {jointed.layout.size}"):
         jointed.layout.unpack(np.zeros(3))
 
 

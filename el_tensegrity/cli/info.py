@@ -1,8 +1,19 @@
-"""``el-tensegrity info``: model summary and a passive energy-conservation check."""
+"""``el-tensegrity info``: model summary and a passive energy-conservation check.
+
+Exit code 1 when the check fails: the relative energy drift of the passive, undamped run above
+``--energy-tol`` or its largest rigid-member constraint error above ``--constraint-tol`` (the JSON's
+``checks`` says which).
+"""
 
 from __future__ import annotations
 
+from ._checks import check as check_, report, summary_line
 from ._common import add_params_arguments, load_params, write_json_atomic
+
+#: Default tolerances: the passive run (CVODES Adams, rtol 1e-11) conserves energy to ~1e-10 and the rigid
+#: half-bar lengths to ~1e-11 m over 1 s; the model tests hold both to these bounds.
+ENERGY_DRIFT_TOL = 1e-8
+CONSTRAINT_TOL_M = 1e-9
 
 NAME = "info"
 HELP = "print the model summary (nodes, members, masses, lengths, state size) and a 1 s passive energy check"
@@ -11,10 +22,15 @@ HELP = "print the model summary (nodes, members, masses, lengths, state size) an
 def add_arguments(ap) -> None:
     add_params_arguments(ap)
     ap.add_argument("--duration", type=float, default=1.0, help="energy-check duration, s (default 1)")
+    ap.add_argument("--energy-tol", type=float, default=ENERGY_DRIFT_TOL, help="relative energy drift "
+                    f"allowed in the passive check (default {ENERGY_DRIFT_TOL:g}); above it the exit code is 1")
+    ap.add_argument("--constraint-tol", type=float, default=CONSTRAINT_TOL_M, help="largest rigid-member "
+                    f"constraint error allowed, m (default {CONSTRAINT_TOL_M:g}); above it the exit code is 1")
     ap.add_argument("--json", metavar="PATH", help="also write the summary as JSON")
 
 
-def summary(params, fidelity: str = "jointed", duration: float = 1.0) -> dict:
+def summary(params, fidelity: str = "jointed", duration: float = 1.0, energy_tol: float = ENERGY_DRIFT_TOL,
+            constraint_tol: float = CONSTRAINT_TOL_M) -> dict:
     from ..sim.integrate import energy_check
     from ..model import build_model
     from ..topology import icosahedron
@@ -40,6 +56,8 @@ def summary(params, fidelity: str = "jointed", duration: float = 1.0) -> dict:
         "ode_instructions": model["ode"].n_instructions(),
         "energy_drift_rel": check["energy_drift_rel"],
         "energy_check": check,
+        "checks": {"energy_drift_rel": check_(check["energy_drift_rel"], energy_tol),
+                   "constraint_error_max_m": check_(check["constraint_error_max_m"], constraint_tol)},
         "params": params.to_dict(),
     }
     return out
@@ -49,7 +67,10 @@ def run(args) -> int:
     params = load_params(args)
     if args.duration <= 0:
         raise ValueError(f"--duration = {args.duration} is not allowed: must be > 0 s")
-    s = summary(params, args.fidelity, args.duration)
+    for nm, val in (("--energy-tol", args.energy_tol), ("--constraint-tol", args.constraint_tol)):
+        if not val > 0:
+            raise ValueError(f"{nm} = {val} is not allowed: must be > 0")
+    s = summary(params, args.fidelity, args.duration, args.energy_tol, args.constraint_tol)
     t = s["topology"]
     print(f"el_tensegrity model: {t['name']} ({s['fidelity']} legs)")
     print(f"  nodes {t['n_nodes']} end + {s['n_model_nodes'] - t['n_nodes']} joint; legs {t['n_legs']}, "
@@ -63,7 +84,8 @@ def run(args) -> int:
     c = s["energy_check"]
     print(f"  passive energy check over {c['duration_s']} s: relative drift {c['energy_drift_rel']:.2e}, "
           f"max constraint error {c['constraint_error_max_m']:.2e} m ({c['n_steps']} steps, {c['wall_time_s']:.2f} s)")
+    print(summary_line(s["checks"]))
     if args.json:
         write_json_atomic(args.json, s)
         print(f"  wrote {args.json}")
-    return 0
+    return report(NAME, s["checks"])

@@ -1,10 +1,19 @@
-"""``el-tensegrity simulate``: run a scenario (settle, standard jump, release jump), print, JSON, PNG."""
+"""``el-tensegrity simulate``: run a scenario (settle, standard jump, release jump), print, JSON, PNG.
+
+Exit code 1 when the run's power balance ``max |E(t) − E(0) + D(t) − W(t)|`` relative to its energy scale
+exceeds ``--power-tol`` (the JSON's ``checks`` records value, tolerance and verdict).
+"""
 
 from __future__ import annotations
 
 import time
 
+from ._checks import check, report, summary_line
 from ._common import add_params_arguments, load_params, write_json_atomic
+
+#: Default power-balance tolerance (relative to the energy scale) = :func:`~el_tensegrity.sim.simulate`'s;
+#: the standard jump at rtol 1e-6 stays at ~4e-7.
+POWER_TOL = 1e-4
 
 NAME = "simulate"
 HELP = "simulate a scenario (settle, standard-jump, release-jump): summary, --json figures, --plot PNG"
@@ -17,6 +26,8 @@ def add_arguments(ap) -> None:
     ap.add_argument("--torque", type=float, default=None, help="jump torque on the grounded parallel pair, N·m "
                     "(default: the parameters' motor_torque_Nm, 50; at most motor_torque_limit_Nm)")
     ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
+    ap.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
+                    f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
     ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON")
     ap.add_argument("--plot", metavar="PNG", help="write COM height (events marked) and joint angles as PNG")
     ap.add_argument("--interpreted", action="store_true", help="use the interpreted CasADi functions instead "
@@ -37,6 +48,8 @@ def run(args) -> int:
 
     if not (0 < args.rtol < 1):
         raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
+    if not args.power_tol > 0:
+        raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be > 0")
     params = load_params(args)
     torque = params.motor_torque_Nm if args.torque is None else args.torque
     check_torque(torque, params.motor_torque_limit_Nm, "--torque")
@@ -45,12 +58,13 @@ def run(args) -> int:
     pv = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
     fn = SCENARIOS[args.scenario]
-    kw = {"mode": mode, "rtol": args.rtol, "progress": True}
+    kw = {"mode": mode, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
     if args.scenario != "settle":
         kw["torque"] = torque
     res, m = fn(model, pv, **kw)
     m["wall_time_s"] = time.perf_counter() - t0
-    m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol})
+    m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol,
+              "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
     print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, rtol {args.rtol:g})")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":
@@ -63,10 +77,11 @@ def run(args) -> int:
     print(f"  power balance residual {m['power_balance_residual_J']:.2e} J "
           f"({m['power_balance_relative']:.1e} of the energy scale); {m['n_steps']} steps; "
           f"wall {m['wall_time_s']:.2f} s")
+    print(summary_line(m["checks"]))
     if args.json:
         write_json_atomic(args.json, m)
         print(f"  wrote {args.json}")
     if args.plot:
         plot_result(res, m, args.plot)
         print(f"  wrote {args.plot}")
-    return 0
+    return report(NAME, m["checks"])

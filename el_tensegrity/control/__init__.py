@@ -7,6 +7,6 @@ A torque profile is data (knots and values) that integrators and optimisers read
 May import: NumPy, :mod:`el_tensegrity.topology`, :mod:`el_tensegrity.model` (for state layouts).
 """
 
-from .actuation import PiecewiseLinear, piecewise_constant  # noqa: F401
+from .actuation import PARAMETERISATION_KINDS, PiecewiseLinear, TorqueParameterisation, piecewise_constant  # noqa: F401
 
-__all__ = ["PiecewiseLinear", "piecewise_constant"]
+__all__ = ["PiecewiseLinear", "piecewise_constant", "TorqueParameterisation", "PARAMETERISATION_KINDS"]

@@ -106,6 +106,8 @@ def make_layout(topology: Topology) -> ParameterLayout:
         ("member_contact_damping", 1, "N s/m"),
         ("bar_radius", 1, "m"),
         ("stabilisation_rate", 1, "1/s (Baumgarte rate of the rigid-rod constraints)"),
+        ("motor_torque", 1, "N m (actuator: nominal jump torque)"),
+        ("motor_torque_limit", 1, "N m (actuator: |torque| limit of every motor)"),
     ))
 
 
@@ -154,6 +156,8 @@ def parameter_vector(params, topology: Topology, overrides: dict | None = None,
         "member_contact_damping": params.member_contact_damping_Ns_per_m,
         "bar_radius": params.bar_radius_m,
         "stabilisation_rate": stabilisation_rate,
+        "motor_torque": params.motor_torque_Nm,
+        "motor_torque_limit": params.motor_torque_limit_Nm,
     }
     for k, v in (overrides or {}).items():
         if k not in values:

@@ -3,13 +3,17 @@
 * :func:`rest_state` — the robot at rest on a face (optionally with a held torque on the jumping pair),
   found by *settling*: a drop from ``drop_height`` simulated with every damping coefficient multiplied by
   ``damping_boost`` (the static equilibrium does not depend on damping; only the time to reach it does).
-  Independent of the statics module on purpose.  Cached in memory per (model, parameters, face, torque).
+  Independent of the statics module on purpose (a slow test checks that both agree).  Cached in memory per
+  (model, parameters, face, torque, settling options) for as long as the model object lives.
 * :func:`settle` — the physical drop: the real parameters, from ``drop_height`` onto ``face``.
 * :func:`standard_jump` — from rest on an open face, ramp the torque on the grounded parallel pair
   0 → τ over 0.5 s, hold 1 s, release (torque to zero at 1.5 s), fly, land, stop 1 s after release.
 * :func:`release_jump` — from the static compressed state (the pair held at τ) release at t = 0.
 
-Every scenario returns ``(result, metrics)``: the :class:`~el_tensegrity.simulation.SimulationResult` and a
+The jump torque defaults to the parameter vector's ``motor_torque`` entry (``Params.motor_torque_Nm``) and is
+checked against its ``motor_torque_limit`` entry, so a raw vector ``p`` carries both.
+
+Every scenario returns ``(result, metrics)``: the :class:`~el_tensegrity.sim.SimulationResult` and a
 JSON-ready dict with at least ``rest_com_height_m``, ``apex_rise_m``, ``clearance_m``, ``flight_time_s``,
 ``events``, ``power_balance_residual_J`` and ``wall_time_s``.
 """
@@ -19,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
+import weakref
 
 import numpy as np
 
@@ -29,7 +34,8 @@ from ..topology import DEFAULT_FACE
 __all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
            "jump_actuation", "DEFAULT_FACE"]
 
-_REST_CACHE: dict = {}
+#: model → {(parameters hash, face, torque, settling options): rest state}; an entry dies with its model
+_REST_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 def check_torque(torque, limit: float = math.inf, name: str = "torque") -> float:
@@ -44,10 +50,13 @@ def check_torque(torque, limit: float = math.inf, name: str = "torque") -> float
 
 
 def _checked_pvec(model, params, torque):
-    """Parameter vector, and the torque checked against ``params.motor_torque_limit_Nm`` when ``params`` is
-    a :class:`~el_tensegrity.params.Params` (a raw vector carries no actuator limit)."""
-    check_torque(torque, math.inf if isinstance(params, np.ndarray) else params.motor_torque_limit_Nm)
-    return _pvec(model, params)
+    """``(p, torque)``: the parameter vector and the jump torque — ``p``'s ``motor_torque`` when ``torque``
+    is None — checked against ``p``'s ``motor_torque_limit``."""
+    pv = _pvec(model, params)
+    vals = model.layout.unpack(pv)
+    if torque is None:
+        torque = float(vals["motor_torque"][0])
+    return pv, check_torque(torque, float(vals["motor_torque_limit"][0]))
 
 
 def _pvec(model, params):
@@ -77,12 +86,12 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_he
     Raises ``RuntimeError`` if the structure is not at rest (max unbalanced node force ``|M a|`` above
     ``force_tol`` N, real parameters) after ``duration`` s.
     """
-    check_torque(torque)
-    pv = _pvec(model, params)
-    key = (id(model), hashlib.sha1(pv.tobytes()).hexdigest(), tuple(face), float(torque), drop_height,
-           damping_boost, duration)
-    if key in _REST_CACHE:
-        return _REST_CACHE[key].copy()
+    pv, torque = _checked_pvec(model, params, torque)
+    key = (hashlib.sha1(pv.tobytes()).hexdigest(), tuple(face), float(torque), drop_height, damping_boost,
+           duration, mode)
+    per_model = _REST_CACHE.setdefault(model, {})
+    if key in per_model:
+        return per_model[key].copy()
     pvb = _boosted(model, pv, damping_boost)
     q0 = model.reference_configuration(pvb, face=face, height=drop_height)
     U = np.zeros((3, model.nu))
@@ -100,13 +109,22 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_he
     if fres > force_tol:
         raise RuntimeError(f"rest_state: not at rest after {duration} s of settling (max unbalanced node force "
                            f"{fres:.3g} N > force_tol = {force_tol} N); increase duration")
-    _REST_CACHE[key] = x.copy()
+    per_model[key] = x.copy()
     return x
 
 
-def jump_actuation(model, face=DEFAULT_FACE, torque: float = 50.0, ramp: float = 0.5, hold: float = 1.0):
-    """The standard-jump torque table: 0 → τ on the jumping pair over ``ramp`` s, hold, release to 0."""
-    check_torque(torque)
+def jump_actuation(model, face=DEFAULT_FACE, torque: float | None = None, ramp: float = 0.5, hold: float = 1.0,
+                   *, p=None):
+    """The standard-jump torque table: 0 → τ on the jumping pair over ``ramp`` s, hold, release to 0.
+
+    ``torque`` (N·m) defaults to the ``motor_torque`` of the parameter vector ``p`` (one of them is needed)
+    and is checked against its ``motor_torque_limit`` when ``p`` is given."""
+    if p is not None:
+        _, torque = _checked_pvec(model, p, torque)
+    elif torque is None:
+        raise ValueError("jump_actuation: give the torque (N·m) or the parameter vector p (its motor_torque)")
+    else:
+        check_torque(torque)
     U = np.zeros((4, model.nu))
     for k in _pair(model, face):
         U[1:3, k] = torque
@@ -144,12 +162,13 @@ def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float, t_release:
     }
 
 
-def standard_jump(model, params, torque: float = 50.0, face=DEFAULT_FACE, *, mode: str = "compiled",
+def standard_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, *, mode: str = "compiled",
                   rtol: float = 1e-6, atol: float = 1e-9, after_release: float = 1.0, progress: bool = False,
                   x0=None, **kw):
-    """Standard jump (≈ 2.5 s): returns ``(result, metrics)``.  ``x0`` defaults to :func:`rest_state`."""
+    """Standard jump (≈ 2.5 s): returns ``(result, metrics)``.  ``torque`` defaults to the parameters'
+    ``motor_torque``; ``x0`` defaults to :func:`rest_state`; ``kw`` go to :func:`~el_tensegrity.sim.simulate`."""
     t_wall = time.perf_counter()
-    pv = _checked_pvec(model, params, torque)
+    pv, torque = _checked_pvec(model, params, torque)
     x0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress) if x0 is None else x0
     act, t_rel = jump_actuation(model, face, torque)
     res = simulate(model, pv, x0, act, (0.0, t_rel + after_release), mode=mode, rtol=rtol, atol=atol,
@@ -161,11 +180,12 @@ def standard_jump(model, params, torque: float = 50.0, face=DEFAULT_FACE, *, mod
     return res, m
 
 
-def release_jump(model, params, torque: float = 50.0, face=DEFAULT_FACE, *, mode: str = "compiled",
+def release_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, *, mode: str = "compiled",
                  rtol: float = 1e-6, atol: float = 1e-9, duration: float = 1.0, progress: bool = False, **kw):
-    """Release jump: from rest with τ held on the jumping pair (found by settling), release at t = 0."""
+    """Release jump: from rest with τ (default: the parameters' ``motor_torque``) held on the jumping pair
+    (found by settling), release at t = 0."""
     t_wall = time.perf_counter()
-    pv = _checked_pvec(model, params, torque)
+    pv, torque = _checked_pvec(model, params, torque)
     x_rest0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress)
     rest_z = float(model.functions["com"](x_rest0[:model.nq], x_rest0[model.nq:], pv)[0][2])
     x0 = rest_state(model, pv, face, torque, mode=mode, progress=progress)
@@ -209,7 +229,7 @@ def settle(model, params, face=DEFAULT_FACE, *, drop_height: float = 0.02, durat
 SCENARIOS = {"settle": settle, "standard-jump": standard_jump, "release-jump": release_jump}
 
 
-def contact_sensitivity(model, params, factors=(0.5, 2.0), torque: float = 50.0, *, mode: str = "compiled",
+def contact_sensitivity(model, params, factors=(0.5, 2.0), torque: float | None = None, *, mode: str = "compiled",
                         rtol: float = 1e-6, progress: bool = False) -> list[dict]:
     """Standard-jump apex with each contact stiffness (ground, member) scaled by each of ``factors``.
 

@@ -1,19 +1,28 @@
 """Layer 6 — simulation: SUNDIALS integrators on the (compiled) model, events, power balance.
 
-Owns :func:`~el_tensegrity.sim.simulate.simulate` (chunked IDAS with dense output, event location, stop at
-an event, power-balance quadratures), the plain ODE integration used by model-level checks
-(:mod:`~el_tensegrity.sim.integrate`) and, as the public layer an optimiser or a controller calls, the
-integrator Functions and event guards.
+Owns the public integrator layer (:mod:`~el_tensegrity.sim.integrators`: named, differentiable CasADi
+Functions ``F(x0, u, p, T)`` over a torque parameterisation, and the knot-interval integrators they are
+made of), the event guards (:mod:`~el_tensegrity.sim.events`: CasADi Functions of ``(x, p)`` and the
+take-off / apex / touch-down table), :func:`~el_tensegrity.sim.simulate.simulate` (chunked IDAS with dense
+output, event location, stop at an event, power-balance quadratures) and the plain constant-torque
+integration used by model-level checks (:mod:`~el_tensegrity.sim.integrate`).  Everything CasADi builds
+for a model is cached in one place (:mod:`~el_tensegrity.sim._cache`), weakly keyed by the model.
 
 May import: :mod:`el_tensegrity.model`, :mod:`el_tensegrity.codegen`, :mod:`el_tensegrity.control`
 (torque profiles), :mod:`el_tensegrity.params`, :mod:`el_tensegrity.topology`.
 """
 
-from ..control.actuation import PiecewiseLinear, piecewise_constant  # noqa: F401
+from ..control.actuation import PiecewiseLinear, TorqueParameterisation, piecewise_constant  # noqa: F401
+from ._cache import cache_info, clear_cache  # noqa: F401
+from .events import EVENTS, GUARDS, Event, guard, guard_functions  # noqa: F401
 from .integrate import IntegrationError, Trajectory, energy_check, integrate  # noqa: F401
+from .integrators import (IntegratorOptions, IntervalIntegrator, integrator, interval_integrator,  # noqa: F401
+                          model_functions_for, output_fractions)
 from .simulate import (EVENT_KINDS, PowerBalanceWarning, SimulationError, SimulationResult,  # noqa: F401
-                       model_functions_for, simulate)
+                       simulate)
 
 __all__ = ["simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "EVENT_KINDS",
-           "PiecewiseLinear", "piecewise_constant", "model_functions_for", "integrate", "energy_check",
-           "IntegrationError", "Trajectory"]
+           "PiecewiseLinear", "piecewise_constant", "TorqueParameterisation", "model_functions_for", "integrate",
+           "energy_check", "IntegrationError", "Trajectory", "integrator", "IntegratorOptions",
+           "IntervalIntegrator", "interval_integrator", "output_fractions", "EVENTS", "GUARDS", "Event", "guard",
+           "guard_functions", "cache_info", "clear_cache"]

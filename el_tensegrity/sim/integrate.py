@@ -1,15 +1,20 @@
-"""Plain time integration of a model's ODE on a fixed output grid (SUNDIALS through CasADi).
+"""Plain time integration of a model's ODE with a constant torque on a fixed output grid.
 
-This is the small kernel that the model-level checks (energy conservation, momentum, analytic cases) use.
-The full simulator with contact events and power balance builds on it in :mod:`el_tensegrity.simulation`.
+What the model-level checks (energy conservation, momentum, analytic cases) use: one knot interval of the
+integrator layer (:func:`~el_tensegrity.sim.integrators.interval_integrator`, constant torque, the output
+grid as fractions of the span), evaluated numerically.  The full simulator with contact events and power
+balance is :func:`el_tensegrity.sim.simulate`; differentiable Functions are
+:func:`el_tensegrity.sim.integrators.integrator`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
+
+from ..model import DISSIPATION_TERMS
+from .integrators import METHODS, IntegratorOptions, interval_integrator
 
 __all__ = ["IntegrationError", "Trajectory", "integrate", "energy_check"]
 
@@ -36,46 +41,40 @@ class Trajectory:
         return self.x[:, nq:]
 
 
-_METHODS = {
-    # Adams–Moulton with functional iteration: high order, the right tool for non-stiff, conservative runs
-    "adams": ("cvodes", {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}),
-    "bdf": ("cvodes", {}),
-    "idas": ("idas", {}),
-}
-
-
 def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: float = 1e-8,
-              atol: float = 1e-10, max_num_steps: int = 10 ** 6) -> Trajectory:
+              atol: float = 1e-10, max_num_steps: int = 10 ** 6, mode: str = "interpreted") -> Trajectory:
     """Integrate ``ẋ = F(x, u, p)`` with a constant torque ``u`` from ``x0`` over ``t_grid``.
 
     ``method``: ``"idas"`` (BDF, default), ``"bdf"`` (CVODES BDF) or ``"adams"`` (CVODES Adams, non-stiff).
+    ``mode``: ``"interpreted"`` (SX, default) or ``"compiled"``.  ``stats`` holds SUNDIALS's statistics.
     Raises :class:`IntegrationError` with the reason instead of returning NaNs.
     """
-    if method not in _METHODS:
-        raise ValueError(f"method = {method!r} is not allowed: choose one of {sorted(_METHODS)}")
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not allowed: choose one of {sorted(METHODS)}")
     t_grid = np.asarray(t_grid, float)
-    if t_grid.ndim != 1 or t_grid.size < 2 or np.any(np.diff(t_grid) <= 0):
-        raise ValueError("t_grid must be a strictly increasing 1-D array with at least 2 points")
+    if t_grid.ndim != 1 or t_grid.size < 2 or np.any(np.diff(t_grid) <= 0) or not np.all(np.isfinite(t_grid)):
+        raise ValueError("t_grid must be a strictly increasing 1-D array of finite times with at least 2 points")
     x0 = np.asarray(x0, float).ravel()
     if x0.size != model.nx or not np.all(np.isfinite(x0)):
         raise ValueError(f"x0 must be {model.nx} finite numbers")
     u = np.zeros(model.nu) if u is None else np.asarray(u, float).ravel()
-    plugin, extra = _METHODS[method]
-    x = ca.SX.sym("x", model.nx)
-    pp = ca.SX.sym("p", model.layout.size + model.nu)
-    rhs = model["ode"](x, pp[model.layout.size:], pp[:model.layout.size])
-    opts = dict(abstol=atol, reltol=rtol, max_num_steps=max_num_steps, **extra)
-    F = ca.integrator("passive", plugin, {"x": x, "p": pp, "ode": rhs}, t_grid[0], t_grid[1:], opts)
+    if u.size != model.nu or not np.all(np.isfinite(u)):
+        raise ValueError(f"u must be {model.nu} finite torques (N·m), got {u!r}")
+    span = t_grid[-1] - t_grid[0]
+    taus = (t_grid[1:] - t_grid[0]) / span
+    taus[-1] = 1.0
+    opts = IntegratorOptions(mode=mode, method=method, rtol=rtol, atol=atol, max_num_steps=max_num_steps)
+    I = interval_integrator(model, tuple(taus), opts)
     try:
-        r = F(x0=x0, p=np.r_[pvec, u])
+        X, _ = I(x0, np.zeros(len(DISSIPATION_TERMS) + model.nu), pvec, u, u, span)
     except RuntimeError as exc:
-        raise IntegrationError(f"{plugin} failed between t = {t_grid[0]} and {t_grid[-1]} s: {exc}",
+        raise IntegrationError(f"{method} failed between t = {t_grid[0]} and {t_grid[-1]} s: {exc}",
                                t_fail=None, x_last=x0) from exc
-    X = np.hstack([x0[:, None], r["xf"].full()]).T
+    X = np.vstack([x0[None, :], X])
     if not np.all(np.isfinite(X)):
         k = int(np.argmax(~np.all(np.isfinite(X), axis=1)))
         raise IntegrationError(f"state became non-finite at t = {t_grid[k]:.6g} s", t_grid[k], X[k - 1])
-    return Trajectory(t_grid, X, dict(F.stats()))
+    return Trajectory(t_grid, X, dict(I.stats))
 
 
 def energy_check(model, pvec, duration: float = 1.0, *, seed: int = 0, speed: float = 0.2,

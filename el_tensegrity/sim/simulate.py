@@ -11,21 +11,25 @@ loud :class:`PowerBalanceWarning`.
 
 Time stepping: the run is split into *chunks* at every actuation knot (and at most ``max_chunk`` s long).
 Inside a chunk the torque is linear in time, ``u = u_a + (u_b − u_a) τ`` with τ ∈ [0, 1] the normalised
-chunk time, and ``(u_a, u_b, T)`` are integrator parameters — one integrator object per output-grid size
-serves every chunk (the DAE is written in τ with ``dx/dτ = T·F``).  Torque jumps (release) fall on chunk
+chunk time: a chunk is one knot interval of the integrator layer
+(:class:`~el_tensegrity.sim.integrators.IntervalIntegrator`, parameters ``(p, u_a, u_b, T)``, one cached
+integrator object per output-grid size serves every chunk).  Torque jumps (release) fall on chunk
 boundaries, so the integrator never steps across a discontinuity.  A controller callable is evaluated once
 per control interval (zero-order hold).
 
-Events (CasADi 3.8's integrator events are unreliable with IDAS, see the model notes) are located on the
-dense output grid and refined by re-integrating the bracketing output interval from its left state on a
-64-point sub-grid, then interpolated linearly (crossing time) and by a cubic Hermite (apex height):
+Events (CasADi 3.8's integrator events are unreliable with IDAS, see the model notes) are the zero
+crossings of the guard Functions of :mod:`~el_tensegrity.sim.events` (table there), evaluated mapped over
+the dense output, located in the bracketing output interval by re-integrating it from its left state on a
+64-point sub-grid, then interpolated linearly (crossing time) and by a cubic Hermite (COM height):
 
 * ``take-off``  — the lowest node rises above the ground (no node in contact),
-* ``apex``      — the COM vertical velocity crosses zero from above while in flight,
-* ``touch-down`` — a node reaches the ground again after a take-off.
+* ``apex``      — the COM vertical velocity crosses zero from above in a flight phase (also the first
+  flight of a run that starts airborne),
+* ``touch-down`` — a node reaches the ground from flight.
 
-A failed integration raises :class:`SimulationError` with the time, the reason and the last good state
-(the longest successful prefix of the failed chunk is found by bisection); results are never NaN.
+A failed integration raises :class:`SimulationError` with the time, the reason, the last good state (the
+longest successful prefix of the failed chunk is found by bisection) and the result up to it; results are
+never NaN.
 """
 
 from __future__ import annotations
@@ -34,30 +38,30 @@ import math
 import sys
 import time
 import warnings
-from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from dataclasses import dataclass, field, replace
 
-import casadi as ca
 import numpy as np
 
 from ..control.actuation import PiecewiseLinear, piecewise_constant
 from ..model import DISSIPATION_TERMS, ENERGY_TERMS
+from .events import EVENT_KINDS, event_signals
+from .integrators import IntegratorOptions, interval_integrator, model_functions_for
 
 __all__ = ["simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "PiecewiseLinear",
            "piecewise_constant", "EVENT_KINDS", "model_functions_for"]
 
-EVENT_KINDS = ("take-off", "apex", "touch-down")
-
 
 class SimulationError(RuntimeError):
-    """An integration failed.  ``t_fail`` (s), ``reason`` and ``x_last`` (last good state) are attributes;
-    ``partial`` holds the :class:`SimulationResult` up to the last good output point (or None)."""
+    """An integration failed.  ``t_fail`` (s), ``reason``, ``x_last`` (last good state) and ``t_last`` (its
+    time) are attributes; ``partial`` holds the :class:`SimulationResult` from the start up to the last good
+    output point (``x_last`` is its final state), or None."""
 
-    def __init__(self, message, t_fail=None, reason="", x_last=None, partial=None):
+    def __init__(self, message, t_fail=None, reason="", x_last=None, partial=None, t_last=None):
         super().__init__(message)
         self.t_fail = t_fail
         self.reason = reason
         self.x_last = x_last
+        self.t_last = t_last
         self.partial = partial
 
 
@@ -120,52 +124,7 @@ class SimulationResult:
         return np.array([np.interp(t, self.t, self.x[:, k]) for k in range(self.x.shape[1])])
 
 
-# ------------------------------------------------------------------------------------------------ functions
-def model_functions_for(model, mode: str = "compiled", names=("ode_power",), progress: bool = False) -> dict:
-    """The model Functions used by the simulator: compiled (content-hash cached C, via
-    :mod:`el_tensegrity.compiled`) or the interpreted SX Functions."""
-    if mode not in ("compiled", "interpreted"):
-        raise ValueError(f"mode = {mode!r} is not allowed: choose 'compiled' or 'interpreted'")
-    if mode == "interpreted":
-        return {n: model[n] for n in names}
-    try:
-        from ..codegen import model_functions
-    except ImportError as exc:  # pragma: no cover - depends on the compiled-functions module
-        warnings.warn(f"compiled model functions unavailable ({exc}); using the interpreted functions",
-                      RuntimeWarning, stacklevel=3)
-        return {n: model[n] for n in names}
-    return model_functions(model, mode="compiled", names=list(names), progress=progress,
-                           derivatives={n: ("jac",) for n in names})
-
-
-def _integrator(model, mode: str, n_out: int, rtol: float, atol: float, max_num_steps: int,
-                max_step: float | None):
-    """IDAS integrator over τ ∈ [0, 1] with ``n_out`` outputs; cached on the model."""
-    cache = model.__dict__.setdefault("_sim_integrators", {})
-    key = (mode, n_out, rtol, atol, max_num_steps, max_step)
-    if key in cache:
-        return cache[key]
-    fn = model_functions_for(model, mode, progress=True)["ode_power"]
-    nx, nu, npar = model.nx, model.nu, model.layout.size
-    n_pow = len(DISSIPATION_TERMS) + nu
-    xa = ca.MX.sym("x", nx + n_pow)
-    P = ca.MX.sym("P", npar + 2 * nu + 1)
-    tau = ca.MX.sym("tau")
-    pv, ua, ub, T = P[:npar], P[npar:npar + nu], P[npar + nu:npar + 2 * nu], P[-1]
-    u = ua + (ub - ua) * tau
-    xdot, pw = fn(xa[:nx], u, pv)
-    rhs = T * ca.vertcat(xdot, pw)
-    grid = np.linspace(0.0, 1.0, n_out + 1)[1:]
-    # calc_ic stays on: IDAS then computes the consistent ẋ(0) (with ẋ(0) = 0 the first step fails)
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_num_steps, "show_eval_warnings": False,
-            "linear_solver": "csparse"}
-    if max_step is not None:
-        opts["max_step_size"] = float(max_step)
-    F = ca.integrator(f"sim_{n_out}", "idas", {"x": xa, "p": P, "t": tau, "ode": rhs}, 0.0, grid, opts)
-    cache[key] = F
-    return F
-
-
+# ------------------------------------------------------------------------------------------------ integrators
 def _bucket(n: int) -> int:
     """Round an output count up to 1, 2, 3, 4, 6, 8, 12, 16, … (few integrator objects, ≤ 50 % denser)."""
     if n <= 2:
@@ -175,6 +134,28 @@ def _bucket(n: int) -> int:
         if c >= n:
             return c
     return 2 * e
+
+
+def _uniform(n: int) -> tuple:
+    return tuple(float(v) for v in np.linspace(0.0, 1.0, n + 1)[1:])
+
+
+class _Stepper:
+    """Runs knot intervals of one simulation through the integrator layer's :class:`IntervalIntegrator`
+    (uniform τ-grids of ``n`` outputs) and counts the steps."""
+
+    def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None):
+        self.model, self.pv, self.opts, self.max_step = model, pv, opts, max_step
+        self.nx = model.nx
+        self.n_steps = 0
+
+    def run(self, xa, ua, ub, T, n):
+        """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``."""
+        opts = self.opts if self.max_step is None else replace(self.opts, max_step=self.max_step / T)
+        I = interval_integrator(self.model, _uniform(n), opts)
+        X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
+        self.n_steps += I.n_steps
+        return np.hstack([X, E])
 
 
 # ------------------------------------------------------------------------------------------------ simulate
@@ -200,7 +181,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
              rtol: float = 1e-6, atol: float = 1e-9, dt_out: float = 1e-3, stop_at: str | None = None,
              stop_delay: float = 0.0, max_chunk: float = 1.0, control_dt: float = 1e-3,
              power_tol: float = 1e-4, max_num_steps: int = 200000, max_step: float | None = None,
-             project: bool = True, progress: bool = False, detect_events: bool = True) -> SimulationResult:
+             project: bool = True, progress: bool = False, detect_events: bool = True,
+             linear_solver: str = "csparse", power_states: bool = True) -> SimulationResult:
     """Simulate ``model`` from ``x0`` over ``t_span``.
 
     Parameters
@@ -215,6 +197,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     stop_at : stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
         ``stop_delay`` s after it.
     power_tol : relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
+    max_num_steps : IDAS steps allowed per chunk; ``max_step`` the largest step (s), None = unbounded.
+    linear_solver, power_states : see :class:`~el_tensegrity.sim.integrators.IntegratorOptions`.
     progress : print the simulated time to stderr after every chunk.
     """
     t_wall0 = time.perf_counter()
@@ -229,6 +213,10 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         raise ValueError(f"stop_at = {stop_at!r} is not allowed: choose one of {EVENT_KINDS} or None")
     if stop_delay < 0:
         raise ValueError(f"stop_delay = {stop_delay} is not allowed: must be >= 0 s")
+    if max_step is not None and not (isinstance(max_step, (int, float)) and math.isfinite(max_step) and max_step > 0):
+        raise ValueError(f"max_step = {max_step!r} is not allowed: must be None or a finite number > 0 s")
+    opts = IntegratorOptions(mode=mode, method="idas", rtol=rtol, atol=atol, linear_solver=linear_solver,
+                             max_num_steps=max_num_steps, power_states=power_states)
     pv = params if isinstance(params, np.ndarray) else model.parameters(params)
     pv = np.asarray(pv, float).ravel()
     if pv.size != model.layout.size:
@@ -259,11 +247,10 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     ts, xs, us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
     u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
     us.append(np.asarray(u_first, float).ravel())
-    n_steps = 0
+    stepper = _Stepper(model, pv, opts, max_step)
     events: list = []
     ev_state = _EventState()
     stop_time = None
-    int_opts = (rtol, atol, max_num_steps, max_step)
     for a, b in zip(bounds[:-1], bounds[1:]):
         T = b - a
         n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
@@ -275,19 +262,19 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
             ub = ua
         else:
             ua, ub = table(a, "right"), table(b, "left")
-        F = _integrator(model, mode, n_out, *int_opts)
-        Pc = np.r_[pv, ua, ub, T]
-        X = _run_chunk(F, model, mode, xa, Pc, a, T, n_out, int_opts)
-        n_steps += X[1]
-        Xc = X[0]
+        try:
+            Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
+        except SimulationError as err:
+            err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
+            raise
         tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
         uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
         ts.extend(tc)
         xs.extend(Xc)
         us.extend(uc)
         if detect_events:
-            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]), _refiner(
-                model, mode, pv, ua, ub, a, T, int_opts))
+            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]),
+                                _refiner(stepper, ua, ub, a, T))
             events.extend(new)
             if stop_at and stop_time is None:
                 hit = [e for e in new if e["kind"] == stop_at]
@@ -308,48 +295,35 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         if t_arr[k - 1] < stop_time:
             # integrate the last piece to the stop time (the torque is linear inside an output interval), so
             # the final state — and the power balance there — is the integrator's, not an interpolation
-            h = stop_time - t_arr[k - 1]
-            F1 = _integrator(model, mode, 1, *int_opts)
-            Xe, n1 = _run_chunk(F1, model, mode, X_arr[k - 1], np.r_[pv, U_arr[k - 1], ue, h], t_arr[k - 1], h, 1,
-                                int_opts)
-            xe, n_steps = Xe[-1], n_steps + n1
+            xe = stepper.run(X_arr[k - 1], U_arr[k - 1], ue, stop_time - t_arr[k - 1], 1)[-1]
         t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
         X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
         U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
         events = [e for e in events if e["t"] <= stop_time]
     res = _assemble(model, pv, t_arr, X_arr, U_arr, events, power_tol)
-    res.stats = {"n_steps": n_steps, "n_chunks": len(bounds) - 1, "mode": mode, "rtol": rtol, "atol": atol}
+    res.stats = {"n_steps": stepper.n_steps, "n_chunks": len(bounds) - 1, "mode": mode, "rtol": rtol, "atol": atol}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
 
 
-def _run_chunk(F, model, mode, xa, Pc, a, T, n_out, int_opts):
+def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
     """Integrate one chunk; on failure find the last good output by bisection and raise."""
     try:
-        r = F(x0=xa, p=Pc)
-        Xc = r["xf"].full().T
-        stats = F.stats()
+        Xc = stepper.run(xa, ua, ub, T, n_out)
         ok = np.all(np.isfinite(Xc))
         reason = "the state became non-finite"
     except RuntimeError as exc:
-        ok, Xc, stats = False, None, {}
+        ok, Xc = False, None
         reason = str(exc).strip().splitlines()[-1][:300]
     if ok:
-        return Xc, int(stats.get("nsteps", 0) or 0)
+        return Xc
     # bisection for the longest good prefix (resolution: one output interval)
     lo, hi = 0, n_out  # lo outputs known good, hi fails
     x_last, t_last = xa, a
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        Fm = _integrator(model, mode, 1, *int_opts)
         try:
-            Pm = Pc.copy()
-            nu = model.nu
-            npar = model.layout.size
-            ua, ub = Pc[npar:npar + nu], Pc[npar + nu:npar + 2 * nu]
-            Pm[npar + nu:npar + 2 * nu] = ua + (ub - ua) * mid / n_out
-            Pm[-1] = T * mid / n_out
-            xm = Fm(x0=xa, p=Pm)["xf"].full().ravel()
+            xm = stepper.run(xa, ua, ua + (ub - ua) * mid / n_out, T * mid / n_out, 1)[-1]
             good = np.all(np.isfinite(xm))
         except RuntimeError:
             good = False
@@ -358,60 +332,71 @@ def _run_chunk(F, model, mode, xa, Pc, a, T, n_out, int_opts):
         else:
             hi = mid
     t_fail = a + T * hi / n_out
-    raise SimulationError(f"integration failed between t = {t_last:.6g} s and t = {t_fail:.6g} s: {reason}. "
-                          f"Last good state at t = {t_last:.6g} s (attribute x_last).",
-                          t_fail=t_fail, reason=reason, x_last=x_last[:model.nx])
+    nx = stepper.nx
+    err = SimulationError(f"integration failed between t = {t_last:.6g} s and t = {t_fail:.6g} s: {reason}. "
+                          f"Last good state at t = {t_last:.6g} s (attribute x_last; the run up to it: partial).",
+                          t_fail=t_fail, reason=reason, x_last=x_last[:nx], t_last=t_last)
+    err._x_aug = x_last
+    raise err
 
 
-def _refiner(model, mode, pv, ua, ub, a, T, int_opts, n_sub: int = 64):
+def _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T):
+    """The :class:`SimulationResult` up to the last good output before a failure (or None)."""
+    t, X, U = list(ts), list(xs), list(us)
+    if err.t_last is not None and err.t_last > t[-1]:
+        t.append(err.t_last)
+        X.append(err._x_aug)
+        U.append(ua + (ub - ua) * (err.t_last - a) / T)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PowerBalanceWarning)
+            res = _assemble(model, pv, np.array(t), np.array(X), np.array(U), list(events), power_tol)
+    except Exception:  # noqa: BLE001 - a partial result is a courtesy; the integration error is what counts
+        return None
+    res.stats = {"n_steps": stepper.n_steps, "mode": stepper.opts.mode, "rtol": stepper.opts.rtol,
+                 "atol": stepper.opts.atol, "failed_at_s": err.t_fail}
+    return res
+
+
+def _refiner(stepper: _Stepper, ua, ub, a, T, n_sub: int = 64):
     """Return f(t_left, x_left, dt) -> (t_sub, X_sub): re-integration of one output interval on a fine grid."""
     def refine(tl, xl, dt):
-        F = _integrator(model, mode, n_sub, *int_opts)
         s0, s1 = (tl - a) / T, (tl + dt - a) / T
         u0, u1 = ua + (ub - ua) * s0, ua + (ub - ua) * s1
-        X = F(x0=xl, p=np.r_[pv, u0, u1, dt])["xf"].full().T
+        X = stepper.run(xl, u0, u1, dt, n_sub)
         return tl + dt * np.linspace(0, 1, n_sub + 1), np.vstack([xl[None, :], X])
     return refine
 
 
 class _EventState:
-    """Tracks the contact phase across chunks and locates events in each new chunk of output."""
+    """Tracks the contact phase across chunks and locates the events of :data:`~el_tensegrity.sim.events.EVENTS`
+    in each new chunk of output, from the guard Functions evaluated on the dense output."""
 
     def __init__(self):
         self.in_flight = None  # unknown until the first sample
-        self.took_off = False
-        self.apex_done = False
-
-    @staticmethod
-    def _signals(model, pv, X):
-        nq = model.nq
-        z = X[:, 2:nq:3]
-        zmin = z.min(axis=1)
-        m = model.functions["mass_matrix"](pv).full()[::3, ::3].sum(axis=1)
-        vz_com = X[:, nq + 2:2 * nq:3] @ m / m.sum()
-        z_com = z @ m / m.sum()
-        return zmin, vz_com, z_com
+        self.apex_done = False  # the current flight phase has had its apex
 
     def scan(self, model, pv, t, X, refine):
         out = []
-        zmin, vz, zc = self._signals(model, pv, X[:, :model.nx])
+        zmin, vz, zc = event_signals(model, pv, X)
         if self.in_flight is None:
+            # a run that starts airborne is in a flight phase whose apex is still to come
             self.in_flight = bool(zmin[0] > 0)
         for k in range(len(t) - 1):
             if not self.in_flight and zmin[k + 1] > 0:
                 out.append(self._locate("take-off", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
-                self.in_flight, self.took_off, self.apex_done = True, True, False
+                self.in_flight, self.apex_done = True, False
             elif self.in_flight and zmin[k + 1] <= 0:
                 out.append(self._locate("touch-down", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
                 self.in_flight = False
-            if self.in_flight and self.took_off and not self.apex_done and vz[k] > 0 >= vz[k + 1]:
+            if self.in_flight and not self.apex_done and vz[k] > 0 >= vz[k + 1]:
                 out.append(self._locate("apex", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
                 self.apex_done = True
         return out
 
     def _locate(self, kind, model, pv, tl, xl, dt, refine):
         ts, Xs = refine(tl, xl, dt)
-        zmin, vz, zc = self._signals(model, pv, Xs[:, :model.nx])
+        zmin, vz, zc = event_signals(model, pv, Xs)
         if kind == "touch-down":
             idx = np.where(zmin[1:] <= 0)[0]
         elif kind == "apex":

@@ -1,0 +1,344 @@
+r"""The public integrator layer: named, differentiable CasADi Functions that integrate the model.
+
+:func:`integrator` returns a CasADi Function
+
+    F(x0, u, p, T) → (x, xf, dissipated, motor_work)
+
+=================  =====================  ====================================================================
+input / output     shape                  meaning
+=================  =====================  ====================================================================
+``x0``             nx                     initial state ``[q; v]`` (m, m/s), on the constraint manifold
+``u``              nu × K                 torque-profile parameters (N·m), one column per knot, see below
+``p``              n_p                    runtime parameter vector (``model.parameters(params)``)
+``T``              1                      duration (s), > 0; differentiable like every other input
+``x``              nx × N                 states at the output grid (fractions of ``T``, last = 1)
+``xf``             nx                     final state ``x(T)``
+``dissipated``     len(DISSIPATION_TERMS) energy dissipated since ``t = 0`` by each mechanism of
+                   × N                    :data:`~el_tensegrity.model.DISSIPATION_TERMS` (rows in that order), J
+``motor_work``     nu × N                 work done by each motor since ``t = 0`` (J), ``∫ −u_k α̇_k dt``
+=================  =====================  ====================================================================
+
+so that along every output the power balance ``E(x) − E(x0) + Σ dissipated − Σ motor_work = 0`` holds to
+the integration tolerance (``E`` = the model's ``energy`` Function, output ``total``).
+
+Torque parameterisation (:class:`~el_tensegrity.control.TorqueParameterisation`): constant, zero-order
+hold or piecewise linear, over knots given as *fractions* ``s_k`` of ``T`` (so ``T`` stays a smooth input:
+knot times ``s_k T`` move with it).  Each knot interval ``[s_a, s_b]`` is one call of an
+:class:`IntervalIntegrator`: the DAE written in normalised time ``τ ∈ [0, 1]``,
+
+    dx/dτ = h · F(x, u_a + (u_b − u_a) τ, p),   de/dτ = h · P(x, u(τ), p),   h = (s_b − s_a) T,
+
+with ``F, P`` the model Function ``ode_power`` (state derivative; power of every dissipation mechanism and
+motor).  The torque is linear inside an interval, so the integrator never steps across a kink or a jump of
+``u``; the intervals are chained inside the returned Function.  (A single integrator over a many-point
+grid with the torques as integrator controls made IPOPT crash in earlier trials; one call per knot interval
+with the torque as a parameter is what works — see ``docs/simulation.md``.)
+
+Output grid (``grid``): ``None`` → the end of every knot interval (N = number of intervals); an integer
+``n`` → ``n`` equally spaced outputs inside every interval; a sequence → those fractions of ``T`` (strictly
+increasing in (0, 1], the last one 1).  :func:`output_fractions` gives the fractions of a choice.
+
+Options (:class:`IntegratorOptions`): ``mode`` (``"compiled"``: the content-hash cached C library of
+``ode_power`` with its Jacobian and one forward and one reverse directional derivative, which IDAS's
+forward and adjoint sensitivities need; ``"interpreted"``: the SX Function inlined into the DAE),
+``method`` (``"idas"``; ``"bdf"`` and ``"adams"`` through CVODES), ``rtol``, ``atol``, ``linear_solver``,
+``max_num_steps``, ``max_step`` (fraction of a knot interval) and ``power_states`` (the power quadratures
+as states inside IDAS's error test — the default, which the simulator has always used — or as IDAS
+quadratures outside it).
+
+Caching: every Function is built once per model and options and kept in the simulation layer's one cache
+(:mod:`el_tensegrity.sim._cache`, a ``WeakKeyDictionary`` on the model: entries die with the model).
+
+Sensitivities: the Function is an MX graph of integrator calls, so ``casadi.jacobian``, ``gradient``,
+``F.forward``, ``F.reverse`` and IPOPT differentiate it through IDAS's forward and adjoint sensitivity
+analysis (the augmented-system Newton matrix without its second-order correction, so that the compiled
+model needs first derivatives only).  Measured accuracy: ``docs/simulation.md`` ("Sensitivities").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from ..control.actuation import TorqueParameterisation
+from ..model import DISSIPATION_TERMS
+from ._cache import cached
+
+__all__ = ["integrator", "IntegratorOptions", "IntervalIntegrator", "interval_integrator", "output_fractions",
+           "model_functions_for", "METHODS", "LINEAR_SOLVERS", "MODES", "SENSITIVITY_DERIVATIVES"]
+
+MODES = ("compiled", "interpreted")
+#: method → (CasADi plugin, plugin options).  ``adams`` uses functional iteration: for smooth, non-stiff,
+#: conservative runs (the passive energy checks); the contact model is stiff and wants ``idas``/``bdf``.
+METHODS = {
+    "idas": ("idas", {}),
+    "bdf": ("cvodes", {}),
+    "adams": ("cvodes", {"linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}),
+}
+#: CasADi linear-solver plugins usable for the Newton systems (those present in the installed CasADi).
+LINEAR_SOLVERS = tuple(n for n in ("csparse", "qr", "lapacklu", "lapackqr", "ldl", "mumps", "symbolicqr")
+                       if ca.has_linsol(n))
+#: Derivatives compiled with ``ode_power``: the Jacobian (Newton matrix) and one forward and one reverse
+#: directional derivative (forward / adjoint sensitivities).  One library serves simulation and optimisation.
+SENSITIVITY_DERIVATIVES = ("jac", "fwd", "adj")
+
+
+# ---------------------------------------------------------------------------------------------- options
+@dataclass(frozen=True)
+class IntegratorOptions:
+    """Integrator settings; hashable, so they are part of the cache key.
+
+    ``rtol``/``atol`` are SUNDIALS's relative and absolute tolerances on every state (and on the power
+    quadratures when ``power_states``); ``max_step`` bounds the step as a fraction of a knot interval
+    (None: unbounded); ``max_num_steps`` bounds the steps per interval.
+    """
+
+    mode: str = "compiled"
+    method: str = "idas"
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    linear_solver: str = "csparse"
+    max_num_steps: int = 200_000
+    max_step: float | None = None
+    power_states: bool = True
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"mode = {self.mode!r} is not allowed: choose 'compiled' or 'interpreted'")
+        if self.method not in METHODS:
+            raise ValueError(f"method = {self.method!r} is not allowed: choose one of {sorted(METHODS)}")
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise ValueError(f"linear_solver = {self.linear_solver!r} is not allowed: choose one of {LINEAR_SOLVERS}")
+        for nm in ("rtol", "atol"):
+            val = getattr(self, nm)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
+                raise ValueError(f"{nm} = {val!r} is not allowed: must be a finite number > 0")
+            object.__setattr__(self, nm, float(val))
+        if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, (int, np.integer)) \
+                or self.max_num_steps < 1:
+            raise ValueError(f"max_num_steps = {self.max_num_steps!r} is not allowed: must be an integer >= 1")
+        object.__setattr__(self, "max_num_steps", int(self.max_num_steps))
+        if self.max_step is not None:
+            if not (isinstance(self.max_step, (int, float)) and math.isfinite(self.max_step) and self.max_step > 0):
+                raise ValueError(f"max_step = {self.max_step!r} is not allowed: must be None or a number > 0")
+            object.__setattr__(self, "max_step", float(self.max_step))
+        if not isinstance(self.power_states, bool):
+            raise ValueError(f"power_states = {self.power_states!r} is not allowed: must be True or False")
+
+    def casadi_options(self) -> tuple[str, dict]:
+        """(plugin, options) for ``casadi.integrator``."""
+        plugin, extra = METHODS[self.method]
+        opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": self.max_num_steps,
+                "show_eval_warnings": False,
+                # the Newton matrix of the sensitivity-augmented system without its second-order term: the
+                # compiled model then needs first derivatives only (convergence, not accuracy, is affected)
+                "second_order_correction": False, **extra}
+        if extra.get("nonlinear_solver_iteration") != "functional":
+            opts["linear_solver"] = self.linear_solver
+        # IDAS: calc_ic stays on — it computes the consistent ẋ(0); with ẋ(0) = 0 the first step fails
+        if self.max_step is not None:
+            opts["max_step_size"] = self.max_step
+        if not self.power_states:
+            opts["quad_err_con"] = False
+        return plugin, opts
+
+
+def _options(options, kw) -> IntegratorOptions:
+    if options is None:
+        return IntegratorOptions(**kw)
+    if not isinstance(options, IntegratorOptions):
+        raise TypeError(f"options must be an IntegratorOptions, got {type(options).__name__}")
+    return replace(options, **kw) if kw else options
+
+
+# ---------------------------------------------------------------------------------------------- model functions
+def model_functions_for(model, mode: str = "compiled", names=("ode_power",), progress: bool = False) -> dict:
+    """The model Functions the integrators call: compiled (content-hash cached C with the derivatives of
+    :data:`SENSITIVITY_DERIVATIVES`, :func:`el_tensegrity.codegen.model_functions`) or interpreted (SX)."""
+    if mode not in MODES:
+        raise ValueError(f"mode = {mode!r} is not allowed: choose 'compiled' or 'interpreted'")
+    names = tuple(names)
+    if mode == "interpreted":
+        return {n: model[n] for n in names}
+
+    def build():
+        from ..codegen import model_functions
+
+        return model_functions(model, mode="compiled", names=list(names), progress=progress,
+                               derivatives={n: SENSITIVITY_DERIVATIVES for n in names})
+
+    return cached(model, ("model_functions", mode, names), build)
+
+
+# ---------------------------------------------------------------------------------------------- one interval
+class IntervalIntegrator:
+    r"""One knot interval: the integrator of ``[x; e]`` over ``τ ∈ [0, 1]`` with the torque linear in τ.
+
+    The raw CasADi integrator (``function``) has inputs ``x0`` and ``p = [p; u_a; u_b; h]`` (``h`` the
+    interval's duration in s) and outputs at the τ-grid ``taus``: with ``power_states`` the augmented
+    states ``[x; e]`` (``e`` the power quadratures, dissipation per mechanism then work per motor, J);
+    otherwise ``xf`` (states) and ``qf`` (quadratures from 0).  :meth:`symbolic` chains it in an MX graph
+    (what :func:`integrator` does), :meth:`__call__` evaluates it numerically and records the SUNDIALS
+    statistics (what :func:`~el_tensegrity.sim.simulate` does).
+    """
+
+    def __init__(self, model, taus: Sequence[float], options: IntegratorOptions, progress: bool = True):
+        taus = tuple(float(t) for t in taus)
+        if not taus or taus[-1] != 1.0 or any(b <= a for a, b in zip((0.0,) + taus[:-1], taus)):
+            raise ValueError(f"interval output grid {taus} must increase strictly in (0, 1] and end at 1")
+        self.taus, self.options = taus, options
+        self.nx, self.nu, self.n_p = model.nx, model.nu, model.layout.size
+        self.n_pow = len(DISSIPATION_TERMS) + model.nu
+        fn = model_functions_for(model, options.mode, progress=progress)["ode_power"]
+        S = ca.SX if options.mode == "interpreted" else ca.MX  # an SX DAE inlines the interpreted model
+        nx, nu, n_p = self.nx, self.nu, self.n_p
+        xa = S.sym("x", nx + self.n_pow) if options.power_states else S.sym("x", nx)
+        P = S.sym("P", n_p + 2 * nu + 1)
+        tau = S.sym("tau")
+        pv, ua, ub, h = P[:n_p], P[n_p:n_p + nu], P[n_p + nu:n_p + 2 * nu], P[-1]
+        xdot, pw = fn(xa[:nx], ua + (ub - ua) * tau, pv)
+        dae = {"x": xa, "p": P, "t": tau}
+        if options.power_states:
+            dae["ode"] = h * ca.vertcat(xdot, pw)
+        else:
+            dae["ode"], dae["quad"] = h * xdot, h * pw
+        plugin, opts = options.casadi_options()
+        n = len(taus)
+        self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae, 0.0, list(taus), opts)
+        self.stats: dict = {}
+
+    def symbolic(self, x, e, p, ua, ub, h):
+        """MX ``(X, E)`` at the τ-grid: states (nx × N) and power quadratures (n_pow × N, continuing from e)."""
+        par = ca.vertcat(p, ua, ub, h)
+        if self.options.power_states:
+            r = self.function(x0=ca.vertcat(x, e), p=par)
+            return r["xf"][:self.nx, :], r["xf"][self.nx:, :]
+        r = self.function(x0=x, p=par)
+        return r["xf"], ca.repmat(e, 1, len(self.taus)) + r["qf"]
+
+    def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
+        """Numeric ``(X, E)``: (N × nx) states and (N × n_pow) quadratures at the τ-grid; the SUNDIALS
+        statistics in :attr:`stats`.  A failed integration raises ``RuntimeError`` (CasADi's message)."""
+        par = np.r_[np.asarray(p, float).ravel(), np.asarray(ua, float).ravel(), np.asarray(ub, float).ravel(), h]
+        x = np.asarray(x, float).ravel()
+        e = np.asarray(e, float).ravel()
+        if self.options.power_states:
+            XE = self.function(x0=np.r_[x, e], p=par)["xf"].full().T
+            X, E = XE[:, :self.nx], XE[:, self.nx:]
+        else:
+            r = self.function(x0=x, p=par)
+            X, E = r["xf"].full().T, e[None, :] + r["qf"].full().T
+        self.stats = dict(self.function.stats())
+        return X, E
+
+    @property
+    def n_steps(self) -> int:
+        """Steps of the last numeric call."""
+        return int(self.stats.get("nsteps", 0) or 0)
+
+
+def interval_integrator(model, taus: Sequence[float] = (1.0,), options: IntegratorOptions | None = None,
+                        *, progress: bool = True, **option_kw) -> IntervalIntegrator:
+    """The cached :class:`IntervalIntegrator` of ``model`` for the τ-grid ``taus`` and ``options``."""
+    opt = _options(options, option_kw)
+    taus = tuple(float(t) for t in taus)
+    return cached(model, ("interval", taus, opt), lambda: IntervalIntegrator(model, taus, opt, progress))
+
+
+# ---------------------------------------------------------------------------------------------- the factory
+def _grid_spec(grid):
+    if grid is None:
+        return None
+    if isinstance(grid, (int, np.integer)) and not isinstance(grid, bool):
+        if grid < 1:
+            raise ValueError(f"grid = {grid} is not allowed: an output count per interval must be >= 1")
+        return int(grid)
+    g = np.asarray(grid, float).ravel()
+    if g.size < 1 or not np.all(np.isfinite(g)) or g[0] <= 0 or g[-1] != 1.0 or np.any(np.diff(g) <= 0):
+        raise ValueError(f"grid = {grid!r} is not allowed: None, an output count per knot interval, or fractions "
+                         f"of the duration increasing strictly in (0, 1] and ending at 1")
+    return tuple(float(v) for v in g)
+
+
+def _interval_grids(parameterisation: TorqueParameterisation, grid):
+    """Per knot interval: ``(s_a, s_b, k_a, k_b, taus, reported, fractions)`` with ``taus`` the τ-grid
+    (ends at 1), ``reported`` which of its points are outputs and ``fractions`` their fractions of ``T``."""
+    out = []
+    for sa, sb, ka, kb in parameterisation.intervals():
+        if grid is None:
+            taus, rep, fr = (1.0,), (True,), (sb,)
+        elif isinstance(grid, int):
+            taus = tuple(float(v) for v in np.linspace(0.0, 1.0, grid + 1)[1:])
+            rep = (True,) * grid
+            fr = tuple(sb if t == 1.0 else sa + t * (sb - sa) for t in taus)
+        else:
+            fr = tuple(s for s in grid if sa < s <= sb)
+            taus = [1.0 if s == sb else (s - sa) / (sb - sa) for s in fr]
+            rep = [True] * len(taus)
+            if not taus or taus[-1] != 1.0:
+                taus.append(1.0)
+                rep.append(False)
+            taus, rep = tuple(taus), tuple(rep)
+        out.append((sa, sb, ka, kb, taus, rep, fr))
+    return out
+
+
+def output_fractions(parameterisation: TorqueParameterisation, grid=None) -> np.ndarray:
+    """The output times of :func:`integrator` as fractions of the duration (multiply by ``T``)."""
+    return np.array([f for *_, fr in _interval_grids(parameterisation, _grid_spec(grid)) for f in fr])
+
+
+def integrator(model, parameterisation: TorqueParameterisation | None = None, grid=None,
+               options: IntegratorOptions | None = None, *, name: str | None = None, progress: bool = True,
+               **option_kw) -> ca.Function:
+    """A named CasADi Function ``F(x0, u, p, T) → (x, xf, dissipated, motor_work)`` (see the module doc).
+
+    Parameters
+    ----------
+    model : a :class:`~el_tensegrity.model.Model`.
+    parameterisation : the torque profile's shape (default: constant torque), a
+        :class:`~el_tensegrity.control.TorqueParameterisation`.
+    grid : output grid — ``None`` (end of every knot interval), an integer (outputs per knot interval) or
+        fractions of the duration (strictly increasing, ending at 1).
+    options : :class:`IntegratorOptions`; keyword arguments (``mode=``, ``rtol=``, ``atol=``,
+        ``linear_solver=``, ``max_num_steps=``, ``max_step=``, ``method=``, ``power_states=``) override it.
+    name : the Function's name (default ``integrate_<kind><K>``).
+    progress : show the compiler's progress if the model library has to be built first.
+
+    The Function is cached per (model, parameterisation, grid, options, name): calling this again is free.
+    """
+    par = TorqueParameterisation.constant() if parameterisation is None else parameterisation
+    if not isinstance(par, TorqueParameterisation):
+        raise TypeError(f"parameterisation must be a TorqueParameterisation, got {type(par).__name__}")
+    g = _grid_spec(grid)
+    opt = _options(options, option_kw)
+    nm = name or f"integrate_{par.kind}{par.n_knots}"
+    if not nm.isidentifier():
+        raise ValueError(f"name = {nm!r} is not allowed: must be a valid identifier (CasADi Function name)")
+
+    def build():
+        nx, nu, n_p = model.nx, model.nu, model.layout.size
+        n_d = len(DISSIPATION_TERMS)
+        x0 = ca.MX.sym("x0", nx)
+        U = ca.MX.sym("u", nu, par.n_knots)
+        p = ca.MX.sym("p", n_p)
+        T = ca.MX.sym("T")
+        x, e = x0, ca.MX.zeros(n_d + nu)
+        xs, es = [], []
+        for sa, sb, ka, kb, taus, rep, _ in _interval_grids(par, g):
+            I = interval_integrator(model, taus, opt, progress=progress)
+            X, E = I.symbolic(x, e, p, U[:, ka], U[:, kb], (sb - sa) * T)
+            cols = [k for k, r in enumerate(rep) if r]
+            if cols:
+                xs.append(X[:, cols])
+                es.append(E[:, cols])
+            x, e = X[:, -1], E[:, -1]
+        Xo, Eo = ca.horzcat(*xs), ca.horzcat(*es)
+        return ca.Function(nm, [x0, U, p, T], [Xo, x, Eo[:n_d, :], Eo[n_d:, :]],
+                           ["x0", "u", "p", "T"], ["x", "xf", "dissipated", "motor_work"])
+
+    return cached(model, ("integrator", par, g, opt, nm), build)
