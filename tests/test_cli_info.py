@@ -19,8 +19,23 @@ def test_info_json(tmp_path, capsys):
     assert data["cable_rest_length_m"] == pytest.approx(0.1339, abs=5e-5)
     assert data["n_states"] == 108
     assert 0 <= data["energy_drift_rel"] < 1e-8
+    c = data["checks"]
+    assert c["energy_drift_rel"] == {"value": data["energy_drift_rel"], "tolerance": 1e-8, "passed": True}
+    assert c["constraint_error_max_m"]["passed"] and c["constraint_error_max_m"]["tolerance"] == 1e-9
     assert "passive energy check" in capsys.readouterr().out
     assert not [p for p in out.parent.iterdir() if p.name != "info.json"]  # no temp files left
+
+
+def test_info_exits_1_when_the_energy_check_fails(tmp_path, capsys):
+    """A tolerance the passive run cannot meet (its drift is ~1e-11 over 0.05 s): the physics says no, so
+    the exit code is 1, stderr says which check failed, and the JSON records it."""
+    out = tmp_path / "info.json"
+    assert main(["info", "--duration", "0.05", "--energy-tol", "1e-16", "--json", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "CHECK FAILED: energy_drift_rel" in err and "constraint_error" not in err
+    c = json.loads(out.read_text())["checks"]
+    assert c["energy_drift_rel"]["passed"] is False and c["energy_drift_rel"]["tolerance"] == 1e-16
+    assert c["energy_drift_rel"]["value"] > 1e-16 and c["constraint_error_max_m"]["passed"] is True
 
 
 def test_info_lumped_standard(tmp_path):
@@ -44,6 +59,7 @@ def test_info_params_file(tmp_path):
 @pytest.mark.parametrize("argv, message", [
     (["info", "--preset", "huge"], "huge"),
     (["info", "--duration", "-1"], "--duration = -1.0"),
+    (["info", "--energy-tol", "0"], "--energy-tol = 0.0"),
 ])
 def test_info_bad_input(argv, message, capsys):
     assert main(argv) == 2

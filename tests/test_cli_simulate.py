@@ -21,12 +21,49 @@ def test_simulate_standard_jump_json_and_plot(tmp_path, capsys):
     assert abs(d["power_balance_residual_J"]) < 1e-5 * 70.0  # energy scale ≈ the motor's 67 J
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "apex rise" in capsys.readouterr().out
+    pb = d["checks"]["power_balance_relative"]
+    assert pb == {"value": d["power_balance_relative"], "tolerance": 1e-4, "passed": True}
+
+
+def test_simulate_exits_1_when_the_power_balance_fails(tmp_path, capsys, monkeypatch):
+    """A run whose power balance misses its tolerance: exit code 1, a CHECK FAILED line on stderr, the
+    figures still printed and written with ``checks`` saying why (scenario stubbed: the CLI's verdict is
+    what is tested; the real residual is checked by the slow tests)."""
+    from el_tensegrity import scenarios
+
+    def fake(model, p, **kw):
+        assert kw["power_tol"] == 1e-6  # the CLI's tolerance reaches simulate (its PowerBalanceWarning)
+        return object(), {"rest_com_height_m": 0.12, "final_kinetic_energy_J": 0.0, "contact_nodes": [0],
+                          "cables_taut": 24, "n_cables": 24, "events": [], "power_balance_residual_J": 0.2,
+                          "power_balance_relative": 3e-3, "n_steps": 10}
+
+    monkeypatch.setitem(scenarios.SCENARIOS, "settle", fake)
+    js = tmp_path / "s.json"
+    assert main(["simulate", "--scenario", "settle", "--fidelity", "lumped", "--interpreted",
+                 "--power-tol", "1e-6", "--json", str(js)]) == 1
+    cap = capsys.readouterr()
+    assert "CHECK FAILED: power_balance_relative = 3.000e-03 exceeds its tolerance 1.0e-06" in cap.err
+    assert "power balance residual" in cap.out
+    assert json.loads(js.read_text())["checks"]["power_balance_relative"] == \
+        {"value": 3e-3, "tolerance": 1e-6, "passed": False}
+
+
+@pytest.mark.slow
+def test_simulate_settle_with_a_tolerance_it_cannot_meet_exits_1(tmp_path, capsys):
+    """The real physics check: the settle run's power balance (~1e-7 of its energy scale at rtol 1e-6) is
+    refused at --power-tol 1e-12."""
+    js = tmp_path / "s.json"
+    assert main(["simulate", "--scenario", "settle", "--power-tol", "1e-12", "--json", str(js)]) == 1
+    c = json.loads(js.read_text())["checks"]["power_balance_relative"]
+    assert not c["passed"] and 1e-12 < c["value"] < 1e-5
+    assert "CHECK FAILED: power_balance_relative" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv, message", [
     (["simulate", "--torque", "80"], "--torque = 80.0 n·m is not allowed"),
     (["simulate", "--torque", "nan"], "--torque = nan"),
     (["simulate", "--rtol", "0"], "--rtol = 0.0 is not allowed"),
+    (["simulate", "--power-tol", "-1"], "--power-tol = -1.0 is not allowed"),
 ])
 def test_simulate_bad_input(argv, message, capsys):
     assert main(argv) == 2  # refused before anything is built or compiled

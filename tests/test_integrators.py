@@ -182,11 +182,12 @@ def test_push_off_gradient_wrt_torque_knots_matches_central_differences(optimal)
     """The OCP building block: ballistic apex after the push-off (45 ms from the static compressed state,
     release → take-off) as a function of 4 piecewise-linear torque knots on the jumping pair.
 
-    Reference: central differences at rtol 1e-10 with h = 0.01 N·m (truncation ~1e-6 relative: the h = 0.1
-    difference is 3e-4 and shrinks as h²; integration noise ~rtol·|apex|/h ≈ 4e-9 m/(N·m) ≈ 1e-6 relative).
-    Measured sensitivity errors: ~3e-6 at rtol 1e-8 and ~1e-5 at rtol 1e-6 (docs/simulation.md) —
-    asserted at 1e-4 and 1e-3 of the largest component.  The 5 % gap reported in the model notes was the
-    finite difference (h = 1e-3 N·m at rtol 1e-6: noise ≈ rtol·|apex|/h), not the adjoint."""
+    Reference: central differences at rtol 1e-10 with h = 0.01 N·m (truncation ~3e-7 of the largest
+    component — the h = 0.1 difference is 3e-5 and shrinks as h² — and integration noise
+    ~rtol·|apex|/h ≈ 4e-9 m/(N·m) ≈ 1e-6).  Measured sensitivity errors (adjoint / forward, relative to the
+    largest component): 7e-7 / 8e-7 at rtol 1e-8, 1.3e-6 / 3.6e-6 at rtol 1e-6; asserted 2e-5 and 1e-4.
+    (A central difference with h = 1e-3 N·m at rtol 1e-6 is off by 2.6e-3 of the largest and 21 % of the
+    smallest component — integration noise / h: the "5 % gap" of the model notes.)"""
     from el_tensegrity.statics import formfind
 
     m = build_model(et.icosahedron(), "jointed", ground=True)
@@ -211,7 +212,7 @@ def test_push_off_gradient_wrt_torque_knots_matches_central_differences(optimal)
     g_fd = np.array([(float(J_ref(w0 + h * e)) - float(J_ref(w0 - h * e))) / (2 * h) for e in np.eye(4)])
     scale = np.abs(g_fd).max()
     assert float(J_ref(w0)) > ff.compressed.com_height_m + 0.1  # a real jump
-    for rtol, atol, tol in [(1e-8, 1e-11, 1e-4), (1e-6, 1e-9, 1e-3)]:
+    for rtol, atol, tol in [(1e-8, 1e-11, 2e-5), (1e-6, 1e-9, 1e-4)]:
         J = objective(rtol, atol)
         g_adj = ca.Function("g", [w], [ca.gradient(J(w), w)])(w0).full().ravel()
         g_fwd = J.forward(4)(w0, J(w0), np.eye(4)).full().ravel()

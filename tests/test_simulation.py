@@ -7,8 +7,8 @@ import pytest
 
 import el_tensegrity as et
 from el_tensegrity.model import DISSIPATION_TERMS, build_model
-from el_tensegrity.sim import (PiecewiseLinear, PowerBalanceWarning, SimulationError, piecewise_constant,
-                                      simulate)
+from el_tensegrity.sim import (PiecewiseLinear, PowerBalanceWarning, SimulationError, SimulationResult,
+                               piecewise_constant, simulate)
 
 
 @pytest.fixture(scope="module")
@@ -200,3 +200,161 @@ def test_compiled_and_interpreted_simulations_agree(robot_ground, optimal):
     ri = simulate(m, pv, x0, act, (0.0, 0.1), mode="interpreted", **kw)
     assert np.max(np.abs(rc.x - ri.x)) < 1e-8 * max(1.0, np.max(np.abs(ri.x)))
     assert rc.power_balance_relative < 1e-7
+
+
+# ---------------------------------------------------------------------------------------------- guards and events
+def test_guard_functions_values(leg_prism, optimal):
+    from el_tensegrity.sim import EVENTS, GUARDS, guard_functions
+
+    m = leg_prism
+    pv = m.parameters(optimal)
+    q = m.reference_configuration(pv, height=0.01)
+    v = np.tile([0.1, 0.0, 0.8], m.n_nodes)
+    x = np.r_[q, v]
+    G = guard_functions(m)
+    assert sorted(G) == sorted(GUARDS)
+    for name, fn in G.items():
+        assert fn.name() == name and fn.name_in() == ["x", "p"]
+    com, vcom, _ = (o.full().ravel() for o in m["com"](q, v, pv))
+    assert np.allclose(G["node_heights"](x, pv).full().ravel(), q[2::3])
+    assert float(G["lowest_node_height"](x, pv)) == pytest.approx(q[2::3].min())
+    assert float(G["com_height"](x, pv)) == pytest.approx(com[2])
+    assert float(G["com_vertical_velocity"](x, pv)) == pytest.approx(0.8)
+    g = optimal.gravity_m_s2
+    assert float(G["ballistic_apex"](x, pv)) == pytest.approx(com[2] + 0.8 ** 2 / (2 * g))
+    assert float(G["ballistic_apex"](np.r_[q, -v], pv)) == pytest.approx(com[2])  # falling: the apex is behind
+    assert [e.kind for e in EVENTS] == ["take-off", "apex", "touch-down"]
+    assert {e.guard for e in EVENTS} <= set(GUARDS) and {e.direction for e in EVENTS} == {-1, 1}
+
+
+def test_body_launched_in_the_air_reports_its_apex_and_landing(optimal):
+    """A bar thrown upward from 2 cm: no take-off (it never touched), then the apex at t = v/g, height
+    z0 + v²/(2g), then the touch-down — the analytic free flight."""
+    from el_tensegrity.fixtures import single_bar
+
+    m = build_model(single_bar(0.3), "jointed", ground=True)
+    pv = m.parameters(optimal)
+    z0, vz, g = 0.02, 0.5, optimal.gravity_m_s2
+    x0 = np.r_[0.0, 0, z0, 0.3, 0, z0, 0, 0, vz, 0, 0, vz]
+    r = simulate(m, pv, x0, None, (0.0, 0.3), mode="interpreted", rtol=1e-10, atol=1e-12, stop_at="touch-down")
+    assert [e["kind"] for e in r.events] == ["apex", "touch-down"]
+    ap = r.event("apex")
+    assert ap["t"] == pytest.approx(vz / g, rel=1e-6)
+    assert ap["com_z"] == pytest.approx(z0 + vz ** 2 / (2 * g), rel=1e-9)
+    t_td = (vz + np.sqrt(vz ** 2 + 2 * g * z0)) / g
+    assert r.event("touch-down")["t"] == pytest.approx(t_td, rel=1e-5)
+
+
+def test_failed_run_carries_the_result_up_to_the_last_good_state(optimal):
+    """A bar dropped from 1 cm with too few steps allowed: the free fall passes, the impact chunk fails;
+    ``partial`` is the run from t = 0 to the last good state, with its power balance."""
+    from el_tensegrity.fixtures import single_bar
+
+    m = build_model(single_bar(0.3), "jointed", ground=True)
+    pv = m.parameters(optimal)
+    x0 = np.r_[0.0, 0, 0.01, 0.3, 0, 0.01, np.zeros(6)]
+    with pytest.raises(SimulationError) as ei:
+        simulate(m, pv, x0, None, (0.0, 0.2), mode="interpreted", max_chunk=0.02, max_num_steps=40)
+    e = ei.value
+    part = e.partial
+    assert isinstance(part, SimulationResult)
+    assert part.t[0] == 0.0 and part.t[-1] == pytest.approx(e.t_last) and e.t_last < e.t_fail
+    assert part.t[-1] > 0.03  # several chunks of free fall made it
+    assert np.array_equal(part.x[-1], e.x_last) and np.all(np.isfinite(part.x))
+    assert part.power_balance_relative < 1e-4
+    assert part.com.shape == (part.t.size, 3)
+
+
+# ---------------------------------------------------------------------------------------------- accuracy evidence
+@pytest.mark.slow
+def test_standard_jump_apex_converges_as_rtol_is_tightened(robot_ground, optimal):
+    """rtol 1e-5 → 1e-6 → 1e-7 → 1e-8 (atol = 1e-3 rtol) from one rest state: the successive apex changes
+    shrink and the last is below 0.1 % (measured: 1.9e-6, 1.7e-7, 6.9e-8 relative)."""
+    from el_tensegrity.scenarios import rest_state, standard_jump
+
+    m = robot_ground
+    pv = m.parameters(optimal)
+    x0 = rest_state(m, pv)
+    apex = [standard_jump(m, pv, rtol=r, atol=1e-3 * r, x0=x0)[1]["apex_com_height_m"]
+            for r in (1e-5, 1e-6, 1e-7, 1e-8)]
+    d = np.abs(np.diff(apex))
+    assert np.all(d[1:] < d[:-1]), apex
+    assert d[-1] < 1e-3 * apex[-1], apex
+
+
+@pytest.mark.slow
+def test_apex_event_is_the_ballistic_apex_of_the_take_off_state(robot_ground, optimal):
+    """After take-off only gravity acts on the COM, so the located apex (cubic Hermite of the COM height on
+    the event sub-grid) must equal z + vz²/(2g) of the located take-off state.  Tolerance 2e-9 m: the
+    take-off state is interpolated linearly on a 15.6 µs sub-grid (COM height error ≤ g h²/8 = 3e-10 m);
+    measured 4.6e-10 m at rtol 1e-6 (4.2e-10 m at rtol 1e-9)."""
+    from el_tensegrity.scenarios import rest_state, standard_jump
+    from el_tensegrity.sim import guard
+
+    m = robot_ground
+    pv = m.parameters(optimal)
+    res, _ = standard_jump(m, pv, x0=rest_state(m, pv), stop_at="apex")
+    to, ap = res.event("take-off"), res.event("apex")
+    z_ballistic = float(guard(m, "ballistic_apex")(to["x"], pv))
+    assert abs(ap["com_z"] - z_ballistic) < 2e-9
+    # and the apex time is the take-off time plus vz/g
+    assert ap["t"] == pytest.approx(to["t"] + to["com_vz"] / optimal.gravity_m_s2, abs=1e-6)
+    assert res.t[-1] == pytest.approx(ap["t"])  # stop_at="apex" stops there
+
+
+@pytest.mark.slow
+def test_simulated_rest_state_agrees_with_contact_form_finding(robot_ground, optimal):
+    """rest_state (2 s of settling, dynamics) and formfind(bc="contact") (statics, IPOPT + Newton polish)
+    find the same shape: after removing the horizontal rigid motion (any horizontal placement and yaw is an
+    equilibrium; each method fixes it differently) the COM agrees within 0.5 mm and every joint angle within
+    0.1° (measured 0.06 mm and 0.016°: the settled state still creeps at ≲ 1 cm/s on the regularised
+    friction)."""
+    from el_tensegrity.scenarios import rest_state
+    from el_tensegrity.statics import formfind
+
+    m = robot_ground
+    pv = m.parameters(optimal)
+    x = rest_state(m, pv)
+    eq = formfind(optimal, bc="contact").relaxed
+    assert eq.ok
+    A, B = x[:m.nq].reshape(-1, 3), eq.q.reshape(-1, 3).copy()
+    # least-squares yaw + horizontal translation taking the static shape onto the simulated one (Kabsch, 2-D)
+    ca_, cb = A[:, :2].mean(axis=0), B[:, :2].mean(axis=0)
+    U, _, Vt = np.linalg.svd((B[:, :2] - cb).T @ (A[:, :2] - ca_))
+    R = Vt.T @ np.diag([1.0, np.linalg.det(Vt.T @ U.T)]) @ U.T
+    B[:, :2] = (B[:, :2] - cb) @ R.T + ca_
+    com_sim = m["com"](x[:m.nq], x[m.nq:], pv)[0].full().ravel()
+    com_ff = m["com"](B.ravel(), x[m.nq:], pv)[0].full().ravel()
+    assert np.abs(com_sim - com_ff).max() < 0.5e-3, (com_sim - com_ff)
+    alpha_sim = np.degrees(m["joint_angles"](x[:m.nq], pv).full().ravel())
+    assert np.abs(alpha_sim - eq.joint_angles_deg).max() < 0.1
+
+
+@pytest.mark.slow
+def test_push_off_agrees_with_solve_ivp_on_the_numpy_oracle(robot_ground, optimal):
+    """The first 4 ms of the push-off from the static compressed state (release: node speeds up to 32 m/s)
+    through compiled IDAS and through scipy's LSODA on the independent NumPy model, both at rtol 1e-8 /
+    atol 1e-11 (LSODA takes ~15 s for it; the whole 40 ms push-off is compared in benchmarks/bench_sim.py).
+    Measured against an rtol-1e-10 IDAS reference, each is within 3e-10 m and 1.3e-6 m/s; asserted: 10×
+    their sum."""
+    from scipy.integrate import solve_ivp
+
+    from el_tensegrity.numpy_reference import NumpyRobot
+    from el_tensegrity.sim import guard
+    from el_tensegrity.statics import formfind
+
+    m = robot_ground
+    pv = m.parameters(optimal)
+    x0 = np.r_[formfind(optimal, bc="contact").compressed.q, np.zeros(m.nq)]
+    span = (0.0, 0.004)
+    ours = simulate(m, pv, x0, None, span, rtol=1e-8, atol=1e-11, detect_events=False, project=False).x[-1]
+    sol = solve_ivp(NumpyRobot(m, pv).rhs, span, x0, method="LSODA", rtol=1e-8, atol=1e-11, args=(np.zeros(m.nu),))
+    assert sol.success, sol.message
+    ref = sol.y[:, -1]
+    nq = m.nq
+    assert np.abs(ours[nq:]).max() > 10.0  # the release is violent: a real test of both integrators
+    assert np.abs(ours[:nq] - ref[:nq]).max() < 5e-9
+    assert np.abs(ours[nq:] - ref[nq:]).max() < 2e-5
+    for name, tol in (("com_height", 1e-10), ("com_vertical_velocity", 1e-7)):
+        g = guard(m, name)
+        assert abs(float(g(ours, pv)) - float(g(ref, pv))) < tol, name

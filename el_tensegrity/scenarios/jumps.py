@@ -98,7 +98,7 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_he
     if torque:
         for k in _pair(model, face):
             U[1:, k] = torque
-    act = PiecewiseLinear([0.0, 0.5, duration], U)
+    act = PiecewiseLinear([0.0, min(0.5, duration / 2), duration], U)  # torque ramped in over 0.5 s
     res = simulate(model, pvb, np.r_[q0, np.zeros(model.nq)], act, (0.0, duration), mode=mode,
                    detect_events=False, progress=progress)
     x = res.x[-1].copy()  # velocities kept: regularised friction "sticks" by a tiny creep velocity

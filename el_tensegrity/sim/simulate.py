@@ -142,19 +142,24 @@ def _uniform(n: int) -> tuple:
 
 class _Stepper:
     """Runs knot intervals of one simulation through the integrator layer's :class:`IntervalIntegrator`
-    (uniform τ-grids of ``n`` outputs) and counts the steps."""
+    (uniform τ-grids of ``n`` outputs) and counts the steps: of the trajectory (``n_steps``) and of the
+    re-integrations that locate events or a failure (``n_steps_refine``)."""
 
     def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None):
         self.model, self.pv, self.opts, self.max_step = model, pv, opts, max_step
         self.nx = model.nx
         self.n_steps = 0
+        self.n_steps_refine = 0
 
-    def run(self, xa, ua, ub, T, n):
+    def run(self, xa, ua, ub, T, n, refine: bool = False):
         """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``."""
         opts = self.opts if self.max_step is None else replace(self.opts, max_step=self.max_step / T)
         I = interval_integrator(self.model, _uniform(n), opts)
         X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
-        self.n_steps += I.n_steps
+        if refine:
+            self.n_steps_refine += I.n_steps
+        else:
+            self.n_steps += I.n_steps
         return np.hstack([X, E])
 
 
@@ -301,7 +306,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
         events = [e for e in events if e["t"] <= stop_time]
     res = _assemble(model, pv, t_arr, X_arr, U_arr, events, power_tol)
-    res.stats = {"n_steps": stepper.n_steps, "n_chunks": len(bounds) - 1, "mode": mode, "rtol": rtol, "atol": atol}
+    res.stats = {"n_steps": stepper.n_steps, "n_steps_refine": stepper.n_steps_refine, "n_chunks": len(bounds) - 1,
+                 "mode": mode, "rtol": rtol, "atol": atol}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
 
@@ -323,7 +329,7 @@ def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
     while hi - lo > 1:
         mid = (lo + hi) // 2
         try:
-            xm = stepper.run(xa, ua, ua + (ub - ua) * mid / n_out, T * mid / n_out, 1)[-1]
+            xm = stepper.run(xa, ua, ua + (ub - ua) * mid / n_out, T * mid / n_out, 1, refine=True)[-1]
             good = np.all(np.isfinite(xm))
         except RuntimeError:
             good = False
@@ -363,7 +369,7 @@ def _refiner(stepper: _Stepper, ua, ub, a, T, n_sub: int = 64):
     def refine(tl, xl, dt):
         s0, s1 = (tl - a) / T, (tl + dt - a) / T
         u0, u1 = ua + (ub - ua) * s0, ua + (ub - ua) * s1
-        X = stepper.run(xl, u0, u1, dt, n_sub)
+        X = stepper.run(xl, u0, u1, dt, n_sub, refine=True)
         return tl + dt * np.linspace(0, 1, n_sub + 1), np.vstack([xl[None, :], X])
     return refine
 
