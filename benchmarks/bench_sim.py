@@ -11,6 +11,11 @@ Figures (JSON lines via ``benchmarks/run.py``):
   the NumPy model at the same tolerances from the same release state to just after take-off, with both
   apex heights (ballistic from the take-off state: exact once no node touches the ground).
 * ``settle_wall_s`` — wall seconds of the rest-state settling (2 s of boosted-damping motion).
+* ``push_off_sens_s`` — the OCP building block (:func:`el_tensegrity.sim.integrator`, compiled, rtol 1e-6):
+  the ballistic apex after a 45 ms push-off from the static compressed state as a function of 10
+  piecewise-linear torque knots on the jumping pair — the plain objective, its 10 forward sensitivities
+  and its adjoint gradient (IDAS), each as a multiple of the plain objective (``baseline``; ``ratio`` =
+  baseline ÷ value).  Gradient accuracy vs tolerance: docs/simulation.md, "Sensitivities".
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ def run(quick: bool) -> list[dict]:
     from el_tensegrity.numpy_reference import NumpyRobot
     from el_tensegrity.scenarios import jump_actuation, rest_state, standard_jump
     from el_tensegrity.scenarios.jumps import _REST_CACHE
-    from el_tensegrity.sim import model_functions_for, simulate
+    from el_tensegrity.sim import guard, model_functions_for, simulate
 
     warnings.simplefilter("ignore")
     rep = 3 if quick else 7
@@ -89,13 +94,10 @@ def run(quick: bool) -> list[dict]:
     t_to = r.event("take-off")["t"]
     span = (float(r.t[k_rel]), float(t_to) + 0.005)
     rtol, atol = 1e-6, 1e-9
-    mw = m["mass_matrix"](pv).full()[::3, ::3].sum(axis=1)
-    g = par.gravity_m_s2
+    ballistic = guard(m, "ballistic_apex")
 
     def apex_of(x):
-        z = x[2:m.nq:3] @ mw / mw.sum()
-        vz = x[m.nq + 2::3] @ mw / mw.sum()
-        return float(z + max(vz, 0.0) ** 2 / (2 * g))
+        return float(ballistic(x[:m.nx], pv))
 
     def ours():
         res["ours"] = simulate(m, pv, x_rel, None, span, rtol=rtol, atol=atol, project=False, detect_events=False)
@@ -120,4 +122,37 @@ def run(quick: bool) -> list[dict]:
         row["apex_com_height_m_solve_ivp"] = apex_of(sol.y[:, -1])
         row["apex_agree_m"] = abs(row["apex_com_height_m_solve_ivp"] - apex_ours)
     out.append(row)
+    out.extend(_push_off_sensitivities(m, par, pv, rep))
     return out
+
+
+def _push_off_sensitivities(m, par, pv, rep) -> list[dict]:
+    import casadi as ca
+
+    from el_tensegrity.sim import TorqueParameterisation, guard, integrator
+    from el_tensegrity.statics import formfind
+    from el_tensegrity.topology import DEFAULT_FACE
+
+    x0 = np.r_[formfind(par, bc="contact").compressed.q, np.zeros(m.nq)]
+    K = 10
+    prof = TorqueParameterisation.uniform("linear", K)
+    B = np.zeros((m.nu, 1))
+    B[list(m.topology.jumping_pair(DEFAULT_FACE))] = 1.0
+    F = integrator(m, prof, rtol=1e-6, atol=1e-9)
+    w = ca.MX.sym("w", K)
+    apex = guard(m, "ballistic_apex")(F(x0=x0, u=ca.DM(B) @ w.T, p=pv, T=0.045)["xf"], pv)
+    J = ca.Function("apex", [w], [apex])
+    G = ca.Function("apex_grad", [w], [apex, ca.gradient(apex, w)])
+    Jf = J.forward(K)
+    w0 = np.linspace(par.motor_torque_Nm, 0.0, K)
+    a0 = J(w0)
+    n = max(2, rep // 2)
+    t_plain = _median(lambda: J(w0), n)
+    t_fwd = _median(lambda: Jf(w0, a0, np.eye(K)), n)
+    t_adj = _median(lambda: G(w0), n)
+    base = {"unit": "s", "baseline": t_plain, "knots": K, "push_off_s": 0.045, "apex_m": float(a0)}
+    return [{"name": "push_off_sens_s[plain objective]", "value": t_plain, "unit": "s"},
+            {"name": f"push_off_sens_s[{K} forward sensitivities]", "value": t_fwd, **base,
+             "ratio": t_plain / t_fwd, "multiple_of_plain": t_fwd / t_plain, "target_multiple": 5.0},
+            {"name": "push_off_sens_s[adjoint gradient]", "value": t_adj, **base,
+             "ratio": t_plain / t_adj, "multiple_of_plain": t_adj / t_plain, "target_multiple": 3.0}]
