@@ -9,14 +9,9 @@ import sys
 import pytest
 
 from el_tensegrity._deprecated import MOVED
+from el_tensegrity._layers import RANK
 
 PKG = pathlib.Path(__file__).resolve().parents[1] / "el_tensegrity"
-
-#: layer rank of each subpackage / module (a module may import equal or lower ranks only)
-RANK = {"io": 0, "topology": 1, "params": 2, "model": 3, "codegen": 4, "control": 5, "sim": 6, "statics": 7,
-        "scenarios": 8, "studies": 9, "ocp": 10, "numpy_reference": 3, "fixtures": 3, "progress": 0, "plotting": 11,
-        "cli": 12, "_deprecated": 0}
-
 
 @pytest.mark.parametrize("old", sorted(MOVED))
 def test_old_module_path_warns_and_works(old):
