@@ -150,7 +150,6 @@ class NumpyRobot:
                 gp_nodes = {i: gp[0:3], j: gp[3:6], J: gp[6:9]}
                 for n in range(self.n_end):
                     gp_nodes[n] = gp_nodes.get(n, 0) + gp[9 + 3 * n:12 + 3 * n]
-                del idx, cen
             else:
                 pi, pj = t.legs[prt]
                 zz = np.r_[X[i], X[j], X[J], X[pi], X[pj]]

@@ -39,7 +39,7 @@ CHOICE = [name for name, rule in FIELD_RULES.items() if rule.kind == "choice"]
 
 def test_rule_table_covers_every_field():
     assert list(FIELD_RULES) == [f.name for f in dataclasses.fields(Params)]
-    assert len(FIELD_RULES) == 32
+    assert len(FIELD_RULES) == 34
     for name, rule in FIELD_RULES.items():
         assert rule.doc, name
         assert rule.kind == "choice" or rule.unit, name
@@ -81,6 +81,8 @@ SPEC = {
     "friction_reg_velocity_m_s": (1.0e-3, "> 0", "m/s"),
     "member_contact_stiffness_N_per_m": (2.0e4, "> 0", "N/m"),
     "member_contact_damping_Ns_per_m": (5.0, ">= 0", "N·s/m"),
+    "stabilisation_rate_per_s": (20.0, ">= 0", "1/s"),
+    "cable_smoothing_m": (1.0e-3, "> 0", "m"),
 }
 
 
@@ -493,6 +495,8 @@ def random_params(draw):
         motor_torque_limit_Nm=limit,
         motor_torque_Nm=draw(st.floats(0.0, limit, **_finite)),
         gravity_m_s2=draw(st.floats(0.0, 30.0, **_finite)),
+        stabilisation_rate_per_s=draw(st.floats(0.0, 1e4, **_finite)),
+        cable_smoothing_m=draw(st.floats(1e-9, 1.0, **_finite)),
     )
 
 
@@ -622,3 +626,56 @@ def test_save_rejects_non_params(tmp_path):
     with pytest.raises(ParameterError):
         save_toml({"leg_length_m": 0.3}, tmp_path / "x.toml")  # type: ignore[arg-type]
     assert os.listdir(tmp_path) == []
+
+
+# --------------------------------------------------------------------------
+# numerics fields and the runtime vector
+# --------------------------------------------------------------------------
+
+
+def test_numerics_fields_survive_toml_and_fill_the_runtime_vector(tmp_path):
+    """The Baumgarte rate and the cable smoothing width are Params fields: a TOML file keeps them and the
+    runtime vector takes them (before, they were keyword arguments lost in a round trip)."""
+    from el_tensegrity.params import parameter_vector
+    from el_tensegrity.params.layout import make_layout
+    from el_tensegrity.topology import icosahedron
+
+    p = Params(stabilisation_rate_per_s=35.5, cable_smoothing_m=2.5e-4)
+    f = tmp_path / "num.toml"
+    save_toml(p, f)
+    q = load_toml(f)
+    assert q.stabilisation_rate_per_s == 35.5 and q.cable_smoothing_m == 2.5e-4
+    t = icosahedron()
+    lay = make_layout(t)
+    vals = lay.unpack(parameter_vector(q, t))
+    assert vals["stabilisation_rate"][0] == 35.5 and vals["cable_smoothing"][0] == 2.5e-4
+    # the keyword arguments still override the fields, checked by the same rules
+    vals = lay.unpack(parameter_vector(q, t, stabilisation_rate=7.0, cable_smoothing=1e-5))
+    assert vals["stabilisation_rate"][0] == 7.0 and vals["cable_smoothing"][0] == 1e-5
+    with pytest.raises(ParameterError, match=r"cable_smoothing = 0 is not allowed: must be > 0 \(m\)"):
+        parameter_vector(q, t, cable_smoothing=0)
+    with pytest.raises(ParameterError, match="stabilisation_rate_per_s = -1"):
+        Params(stabilisation_rate_per_s=-1)
+
+
+def test_layout_entries_are_tagged_by_kind():
+    from el_tensegrity.params.layout import ENTRY_KINDS, ParameterLayout, make_layout
+    from el_tensegrity.topology import icosahedron
+
+    lay = make_layout(icosahedron())
+    entries = [e[0] for e in lay.entries]
+    every = [nm for kind in ENTRY_KINDS for nm in lay.tagged(kind)]
+    assert sorted(every) == sorted(entries)  # a partition: every entry has exactly one kind
+    assert lay.tag("gravity") == "physics" and lay.tag("cable_rest_length") == "design"
+    assert set(lay.tagged("numerics")) == {"cable_smoothing", "friction_reg_velocity", "stabilisation_rate"}
+    assert "ground_stiffness" in lay.tagged("contact") and "half_bar_length" in lay.tagged("design")
+    # element names and positions of a group agree with the whole vector's
+    idx = lay.indices_tagged("design", "contact")
+    assert [lay.names()[i] for i in idx] == lay.names_tagged("design", "contact")
+    assert len(lay.names_tagged("design")) == sum(n for nm, n, _ in lay.entries if lay.tag(nm) == "design")
+    with pytest.raises(ValueError, match="kinds"):
+        lay.tagged("geometry")
+    with pytest.raises(KeyError, match="unknown parameter entry"):
+        lay.tag("nope")
+    with pytest.raises(ValueError, match="no kind"):
+        ParameterLayout((("gravity", 1, "m/s^2"), ("mystery", 2, "-")))

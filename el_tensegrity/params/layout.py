@@ -7,6 +7,17 @@ properties is just another vector.
 
 :class:`ParameterLayout` names every entry (``"cable_rest_length[3]"``), packs a dict of arrays into the
 vector and unpacks it again; :func:`parameter_vector` fills it from a validated :class:`~el_tensegrity.params.Params`.
+
+Every entry has one *kind* (:data:`ENTRY_KINDS`, listed by :data:`ENTRY_TAGS`) so that studies and
+co-design can select a group — ``layout.names_tagged("design")``:
+
+* ``design`` — what a designer of the robot chooses: geometry, masses, springs, rest lengths and angles,
+  joint stops, bar radius;
+* ``physics`` — the environment and the identified behaviour of the parts: gravity, damping of cables,
+  joints and roll, the roll spring, the joint-stop barrier;
+* ``contact`` — the ground and member-contact laws (stiffness, exponent, damping, friction);
+* ``numerics`` — choices of the numerical model (Baumgarte rate, smoothing widths, regularisations);
+* ``actuator`` — the motors.
 """
 
 from __future__ import annotations
@@ -16,15 +27,87 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..topology import Topology
+from .params import FIELD_RULES
 
-__all__ = ["ParameterLayout", "make_layout", "parameter_vector"]
+__all__ = ["ParameterLayout", "make_layout", "parameter_vector", "ENTRY_KINDS", "ENTRY_TAGS"]
+
+#: The kinds an entry can have (see the module docstring).
+ENTRY_KINDS = ("design", "physics", "contact", "numerics", "actuator")
+
+#: Kind of every parameter-vector entry (names a layout has no entry for are ignored).
+ENTRY_TAGS = {
+    "gravity": "physics",
+    "half_bar_length": "design",
+    "leg_bar_mass": "design",
+    "attached_mass": "design",
+    "attached_offset": "design",
+    "attached_uniform": "design",
+    "joint_stiffness": "design",
+    "rest_angle": "design",
+    "joint_damping": "physics",
+    "roll_stiffness": "physics",
+    "roll_damping": "physics",
+    "joint_max": "design",
+    "joint_min": "design",
+    "limit_steepness": "physics",
+    "limit_energy": "physics",
+    "bar_length": "design",
+    "bar_mass": "design",
+    "cable_stiffness": "design",
+    "cable_rest_length": "design",
+    "cable_damping": "physics",
+    "cable_smoothing": "numerics",
+    "ground_stiffness": "contact",
+    "ground_exponent": "contact",
+    "ground_damping": "contact",
+    "mu_s": "contact",
+    "mu_k": "contact",
+    "stribeck_velocity": "contact",
+    "stribeck_exponent": "contact",
+    "friction_reg_velocity": "numerics",
+    "member_contact_stiffness": "contact",
+    "member_contact_damping": "contact",
+    "bar_radius": "design",
+    "stabilisation_rate": "numerics",
+    "motor_torque": "actuator",
+    "motor_torque_limit": "actuator",
+}
 
 
 @dataclass(frozen=True)
 class ParameterLayout:
-    """Ordered (name, size, unit) entries of the parameter vector."""
+    """Ordered (name, size, unit) entries of the parameter vector, each with its kind (:data:`ENTRY_TAGS`)."""
 
     entries: tuple[tuple[str, int, str], ...]
+
+    def __post_init__(self):
+        untagged = [nm for nm, _, _ in self.entries if ENTRY_TAGS.get(nm) not in ENTRY_KINDS]
+        if untagged:
+            raise ValueError(f"parameter entries {untagged} have no kind: add them to ENTRY_TAGS with one "
+                             f"of {ENTRY_KINDS}")
+
+    def tag(self, name: str) -> str:
+        """The kind of entry ``name`` (one of :data:`ENTRY_KINDS`)."""
+        self.slice(name)  # a clear error for an unknown entry
+        return ENTRY_TAGS[name]
+
+    def tagged(self, *kinds: str) -> list[str]:
+        """Entry names of the given kinds, in layout order: ``layout.tagged("design", "contact")``."""
+        bad = [k for k in kinds if k not in ENTRY_KINDS]
+        if bad or not kinds:
+            raise ValueError(f"kinds = {list(kinds)} is not allowed: give one or more of {ENTRY_KINDS}")
+        return [nm for nm, _, _ in self.entries if ENTRY_TAGS[nm] in kinds]
+
+    def names_tagged(self, *kinds: str) -> list[str]:
+        """Element names (as :meth:`names`, e.g. ``"cable_rest_length[3]"``) of the entries of the given
+        kinds, in vector order."""
+        keep = set(self.tagged(*kinds))
+        return [n for nm, n_el, _ in self.entries if nm in keep for n in self._element_names(nm, n_el)]
+
+    def indices_tagged(self, *kinds: str) -> np.ndarray:
+        """Positions in the vector of the elements of the entries of the given kinds."""
+        return np.concatenate([np.arange(self.size)[self.slice(nm)] for nm in self.tagged(*kinds)]
+                              or [np.zeros(0, int)])
 
     @property
     def size(self) -> int:
@@ -38,11 +121,13 @@ class ParameterLayout:
             start += n
         raise KeyError(f"unknown parameter entry {name!r}; entries: {[e[0] for e in self.entries]}")
 
+    @staticmethod
+    def _element_names(nm: str, n: int) -> list[str]:
+        return [nm] if n == 1 and not nm.endswith("]") else [f"{nm}[{k}]" for k in range(n)]
+
     def names(self) -> list[str]:
-        out = []
-        for nm, n, _ in self.entries:
-            out.extend([nm] if n == 1 and not nm.endswith("]") else [f"{nm}[{k}]" for k in range(n)])
-        return out
+        """One name per vector element: ``"gravity"``, ``"cable_rest_length[3]"``, …"""
+        return [n for nm, n_el, _ in self.entries for n in self._element_names(nm, n_el)]
 
     def pack(self, values: dict) -> np.ndarray:
         """Dict of entry name → scalar/array → vector; every entry must be given, values finite."""
@@ -110,12 +195,19 @@ def make_layout(topology: Topology) -> ParameterLayout:
 
 
 def parameter_vector(params, topology: Topology, overrides: dict | None = None,
-                     stabilisation_rate: float = 20.0, cable_smoothing: float = 1e-3) -> np.ndarray:
+                     stabilisation_rate: float | None = None, cable_smoothing: float | None = None) -> np.ndarray:
     """Fill the runtime vector from ``params`` (a :class:`~el_tensegrity.params.Params`).
 
     ``overrides`` replaces whole entries (e.g. ``{"cable_rest_length": perturbed_array}``) for imperfect
     robots.  Bar lengths come from the topology's reference geometry; bar mass from density, radius, length.
+    ``stabilisation_rate`` (1/s) and ``cable_smoothing`` (m), when given, override
+    ``params.stabilisation_rate_per_s`` and ``params.cable_smoothing_m`` (checked by the same rules);
+    prefer setting the fields, which a TOML file keeps.
     """
+    if stabilisation_rate is not None:
+        stabilisation_rate = FIELD_RULES["stabilisation_rate_per_s"].check("stabilisation_rate", stabilisation_rate)
+    if cable_smoothing is not None:
+        cable_smoothing = FIELD_RULES["cable_smoothing_m"].check("cable_smoothing", cable_smoothing)
     layout = make_layout(topology)
     nl, nb, nc = topology.n_legs, topology.n_bars, topology.n_cables
     bar_len = topology.bar_lengths() if nb else np.zeros(0)
@@ -141,7 +233,7 @@ def parameter_vector(params, topology: Topology, overrides: dict | None = None,
         "cable_stiffness": np.full(nc, params.cable_stiffness_N_per_m),
         "cable_rest_length": np.full(nc, params.cable_rest_length_effective_m),
         "cable_damping": np.full(nc, params.cable_damping_Ns_per_m),
-        "cable_smoothing": cable_smoothing,
+        "cable_smoothing": params.cable_smoothing_m if cable_smoothing is None else cable_smoothing,
         "ground_stiffness": params.ground_stiffness,
         "ground_exponent": params.ground_exponent,
         "ground_damping": params.ground_damping_s_per_m,
@@ -153,7 +245,8 @@ def parameter_vector(params, topology: Topology, overrides: dict | None = None,
         "member_contact_stiffness": params.member_contact_stiffness_N_per_m,
         "member_contact_damping": params.member_contact_damping_Ns_per_m,
         "bar_radius": params.bar_radius_m,
-        "stabilisation_rate": stabilisation_rate,
+        "stabilisation_rate": (params.stabilisation_rate_per_s if stabilisation_rate is None
+                               else stabilisation_rate),
     }
     for k, v in (overrides or {}).items():
         if k not in values:

@@ -39,6 +39,13 @@ Sign conventions
   with ``v_s = stribeck_velocity_m_s`` and ``e = stribeck_exponent``. The sign of
   the slip velocity ``sgn(v_T)`` is smoothed over ``friction_reg_velocity_m_s``.
 
+Numerics
+--------
+``stabilisation_rate_per_s`` (the Baumgarte rate of the rigid-member
+constraints) and ``cable_smoothing_m`` (the width of the smooth cable law) are
+choices of the numerical model, not properties of the robot. They are fields
+here so that a parameter file records every value a result depends on.
+
 Damping
 -------
 The report (section 3.2.5) gives damping as dimensionless ratios ``zeta``. This
@@ -209,6 +216,9 @@ def _param(default: Any, unit: str, doc: str, ref: str = "", **bounds: Any) -> A
 
 
 _REF21 = "report table 2.1"
+_GROUND = "this project (the report bounds z >= 0 by integrator limits, sec. 3.1.3)"
+_FRICTION = "report sec. 3.1.3, eq. 3.3-3.6"
+_MEMBER = "this project; not in the report"
 
 
 @dataclass(frozen=True)
@@ -291,10 +301,10 @@ class Params:
         "damping_from_ratio(zeta, kappa, I_eff)", "report sec. 3.2.5", ge=0)
     roll_stiffness_Nm_per_rad: float = _param(
         30.0, "N·m/rad", "bend-plane roll spring about the leg axis (0 = free roll)",
-        "report sec. 3.2.5", ge=0)
+        "this project; not in the report (its Simscape legs roll freely, sec. 4.3)", ge=0)
     roll_damping_Nms_per_rad: float = _param(
         0.05, "N·m·s/rad", "bend-plane roll damping about the leg axis",
-        "report sec. 3.2.5", ge=0)
+        "this project; not in the report", ge=0)
     # -- joint limits (exponential barrier) ------------------------------------
     joint_max_deg: float = _param(
         160.0, "deg", "upper joint limit alpha_max (interior angle)",
@@ -317,31 +327,36 @@ class Params:
         9.81, "m/s^2", "gravitational acceleration along -z (0 allowed for tests)",
         "", ge=0)
     ground_stiffness: float = _param(
-        4.0e6, "N/m^ground_exponent", "Hunt-Crossley normal stiffness k_g (4e6: the standard-jump apex is converged, docs/simulation.md)",
-        "report sec. 3.3", gt=0)
+        4.0e6, "N/m^ground_exponent", "Hunt-Crossley normal stiffness k_g (4e6: the standard-jump "
+        "apex is converged, docs/simulation.md)", _GROUND, gt=0)
     ground_exponent: float = _param(
-        1.5, "-", "Hunt-Crossley exponent n", "report sec. 3.3", ge=1)
+        1.5, "-", "Hunt-Crossley exponent n", _GROUND, ge=1)
     ground_damping_s_per_m: float = _param(
         1.0, "s/m", "Hunt-Crossley damping factor c_g: F = k_g*d^n*(1 + c_g*d_dot)",
-        "report sec. 3.3", ge=0)
+        _GROUND, ge=0)
     friction_mu_s: float = _param(
-        0.45, "-", "static friction coefficient mu_s", "report sec. 3.3", ge=0)
+        0.45, "-", "static friction coefficient mu_s", _FRICTION, ge=0)
     friction_mu_k: float = _param(
         0.35, "-", "kinetic friction coefficient mu_k; also <= friction_mu_s",
-        "report sec. 3.3", ge=0)
+        _FRICTION, ge=0)
     stribeck_velocity_m_s: float = _param(
-        0.2, "m/s", "Stribeck velocity v_s", "report sec. 3.3", gt=0)
+        0.2, "m/s", "Stribeck velocity v_s", _FRICTION, gt=0)
     stribeck_exponent: float = _param(
-        2.0, "-", "Stribeck exponent", "report sec. 3.3", gt=0)
+        2.0, "-", "Stribeck exponent", _FRICTION, gt=0)
     friction_reg_velocity_m_s: float = _param(
         1.0e-3, "m/s", "regularisation velocity of sgn(v_T) near zero slip",
-        "report sec. 3.3", gt=0)
+        "this project (the report's sgn, eq. 3.6, is exact)", gt=0)
     member_contact_stiffness_N_per_m: float = _param(
-        2.0e4, "N/m", "penalty stiffness between bar cylinders",
-        "report sec. 3.3", gt=0)
+        2.0e4, "N/m", "penalty stiffness between bar cylinders", _MEMBER, gt=0)
     member_contact_damping_Ns_per_m: float = _param(
-        5.0, "N·s/m", "penalty damping between bar cylinders",
-        "report sec. 3.3", ge=0)
+        5.0, "N·s/m", "penalty damping between bar cylinders", _MEMBER, ge=0)
+    # -- numerics ------------------------------------------------------------------
+    stabilisation_rate_per_s: float = _param(
+        20.0, "1/s", "Baumgarte rate beta of the rigid-member constraints: "
+        "J*q_ddot + J_dot*q_dot + 2*beta*J*q_dot + beta^2*g = 0 (0 = no drift correction)", "", ge=0)
+    cable_smoothing_m: float = _param(
+        1.0e-3, "m", "softplus width of the smooth cable law (build_model(cable_law='smooth') only)",
+        "", gt=0)
 
     # ---------------------------------------------------------------- checks
     def __post_init__(self) -> None:

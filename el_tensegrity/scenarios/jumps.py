@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from ..control.actuation import PiecewiseLinear
+from ..model.dissipation import STRUCTURAL_DAMPING
 from ..sim.simulate import SimulationResult, simulate
 from ..topology import DEFAULT_FACE
 
@@ -55,10 +56,8 @@ def _pvec(model, params):
 
 
 def _boosted(model, pv, boost):
-    vals = model.layout.unpack(pv)
-    for k in ("cable_damping", "joint_damping", "roll_damping"):
-        vals[k] = vals[k] * boost
-    return model.layout.pack(vals)
+    """``pv`` with the structure's damping (cables, joints, roll; not the contact laws) times ``boost``."""
+    return model.with_damping_scaled(pv, boost, STRUCTURAL_DAMPING)
 
 
 def _pair(model, face):

@@ -82,15 +82,12 @@ def energy_check(model, pvec, duration: float = 1.0, *, seed: int = 0, speed: fl
                  rtol: float = 1e-11, atol: float = 1e-12, n_out: int = 101) -> dict:
     """Passive, undamped, ground-free run from a perturbed rest shape; returns the relative energy drift.
 
-    Damping entries of ``pvec`` are zeroed (so energy must be conserved exactly); the initial state is the
-    reference configuration with every end node moved 0.5 % towards the centre (a compressed, excited
-    structure) and random velocities of RMS ``speed`` m/s, projected onto the constraints.
+    Every damping coefficient of ``pvec`` is zeroed (``model.undamped``), so energy must be conserved
+    exactly; the initial state is the reference configuration with every end node moved 0.5 % towards the
+    centre (a compressed, excited structure) and random velocities of RMS ``speed`` m/s, projected onto the
+    constraints.
     """
-    lay = model.layout
-    vals = lay.unpack(pvec)
-    for k in ("cable_damping", "joint_damping", "roll_damping", "ground_damping", "member_contact_damping"):
-        vals[k] = np.zeros_like(vals[k])
-    pv = lay.pack(vals)
+    pv = model.undamped(pvec)
     q0 = model.reference_configuration(pv)
     X = q0.reshape(-1, 3)
     cen = X[:model.n_end].mean(axis=0)
