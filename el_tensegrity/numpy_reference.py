@@ -8,7 +8,9 @@ give the same accelerations to 1e-9) and the baseline of ``benchmarks/bench_sim.
 side, and ``scipy.integrate.solve_ivp`` wall time for the standard jump).
 
 Only the ``jointed`` fidelity with legs (no rigid bars) is implemented, with ground and member contact,
-exact (tension-only) cables — the configuration the simulator uses for the robot.
+exact (tension-only) cables — the configuration the simulator uses for the robot; legs with a parallel
+partner (the robot) and without one (the prism with legs, a single leg: roll reference from the centroid
+of every end node).
 """
 
 from __future__ import annotations

@@ -61,7 +61,8 @@ def test_implicit_form_reproduces_the_dynamics(contact_model, optimal):
         if m.n_constraints:
             assert np.max(np.abs(J.T @ lam)) > 1.0  # the constraint forces are not trivially zero
             h = 1e-6
-            Jdot_v = (_val(m["constraint_jacobian"], q + h * v, p) - _val(m["constraint_jacobian"], q - h * v, p)) @ v / (2 * h)
+            J_plus, J_minus = _val(m["constraint_jacobian"], q + h * v, p), _val(m["constraint_jacobian"], q - h * v, p)
+            Jdot_v = (J_plus - J_minus) @ v / (2 * h)
             baumgarte = J @ a + Jdot_v + 2 * beta * J @ v + beta ** 2 * g
             assert np.max(np.abs(baumgarte)) <= 1e-6 * max(1.0, np.max(np.abs(J @ a)))
 
@@ -83,8 +84,8 @@ def test_constraint_functions_agree_with_constraints_and_finite_differences(cont
 
 def test_forces_are_minus_potential_gradient_at_rest_and_balance_power(contact_model, optimal):
     """f(q, 0, 0) = −∂V/∂q (every dissipative force vanishes at v = 0): this checks the closed-form
-    member-contact force against AD of the full potential.  And f·v = −∂V/∂q·v − Σ dissipated powers −
-    ... + motor power: the forces and the dissipation Function describe the same physics."""
+    member-contact force against AD of the full potential.  And f·v = −∂V/∂q·v − Σ P_dissipated + Σ P_motor:
+    the forces, the dissipation and the motor-power Functions describe the same physics."""
     m = contact_model
     for q, v, u, p in _contact_states(m, optimal, n=3):
         dV = _val(m["potential"], q, p)[1].ravel()
@@ -125,7 +126,8 @@ def test_undamped_and_scaled_damping(optimal):
     assert np.array_equal(p, p_copy)  # the input is not modified
     assert all(P_none[k] == 0 for k in DAMPING_PARAMETERS)
     assert P_none["friction"] > 0  # friction has no damping coefficient
-    P2 = dict(zip(names, (float(x) for x in m["dissipation"](q, v, m.with_damping_scaled(p, 2.0, STRUCTURAL_DAMPING)))))
+    p2 = m.with_damping_scaled(p, 2.0, STRUCTURAL_DAMPING)
+    P2 = dict(zip(names, (float(x) for x in m["dissipation"](q, v, p2))))
     for k in DISSIPATION_TERMS:
         expected = 2 * P0[k] if k in STRUCTURAL_DAMPING else P0[k]
         assert P2[k] == pytest.approx(expected, rel=1e-12), k

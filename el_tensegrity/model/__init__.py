@@ -16,10 +16,10 @@ May import: :mod:`el_tensegrity.topology`, :mod:`el_tensegrity.params`.  Never N
 higher layers, never plotting.
 """
 
-from .assemble import (CLOSED_FORM_FORCES, DAMPING_PARAMETERS, DISSIPATION_TERMS, ENERGY_TERMS,  # noqa: F401
-                       STRUCTURAL_DAMPING, Model, build_model)
+from .assemble import (DAMPING_PARAMETERS, DISSIPATION_TERMS, ENERGY_TERMS, STRUCTURAL_DAMPING,  # noqa: F401
+                       Model, build_model)
 from .dissipation import scale_damping  # noqa: F401
 from .options import CABLE_LAWS, FIDELITIES, check_option  # noqa: F401
 
 __all__ = ["Model", "build_model", "ENERGY_TERMS", "DISSIPATION_TERMS", "DAMPING_PARAMETERS", "STRUCTURAL_DAMPING",
-           "CLOSED_FORM_FORCES", "scale_damping", "FIDELITIES", "CABLE_LAWS", "check_option"]
+           "scale_damping", "FIDELITIES", "CABLE_LAWS", "check_option"]

@@ -50,13 +50,10 @@ from ..params.layout import ParameterLayout, make_layout, parameter_vector
 from ..topology import Topology, icosahedron
 
 __all__ = ["Model", "build_model", "ENERGY_TERMS", "DISSIPATION_TERMS", "DAMPING_PARAMETERS",
-           "STRUCTURAL_DAMPING", "CLOSED_FORM_FORCES"]
+           "STRUCTURAL_DAMPING"]
 
 #: Outputs of the ``energy`` Function (before ``total``): the kinetic energy, then every potential term.
 ENERGY_TERMS = ("kinetic",) + POTENTIAL_TERMS
-
-#: Potential terms whose force enters ``f`` in closed form instead of by AD of the energy.
-CLOSED_FORM_FORCES = ("member_contact",)
 
 Fidelity = Literal["jointed", "lumped"]
 
@@ -70,8 +67,9 @@ class Model:
     (:class:`ParameterLayout`); ``functions`` (dict of named ``casadi.Function``, also ``model[name]``) and
     ``function_docs`` (their one-line descriptions); sizes ``nq, nx, nu, n_end, n_joint, n_nodes,
     n_constraints``; the building blocks ``kinematics``, ``inertia``, ``cable_state``, ``ground_contact``
-    (None without ground), ``members`` (member contact), ``potentials`` (term → V_term) and
-    ``dissipative`` (mechanism → :class:`~el_tensegrity.model.dissipation.Dissipation`).
+    (None without ground), ``members`` (member contact), ``potentials`` (term → V_term),
+    ``dissipative`` (mechanism → :class:`~el_tensegrity.model.dissipation.Dissipation`) and
+    ``closed_form_forces`` (term → its force, where it is not the AD gradient of the energy).
     """
 
     def __init__(self, topology: Topology, fidelity: Fidelity, cable_law: str, ground: bool,
@@ -106,8 +104,13 @@ class Model:
         self.member_segment_labels = [s[0] for s in member_segments(self.topology, self.fidelity)]
 
         self.potentials = self._potentials()
-        self.V = sum(self.potentials.values())
         self.dissipative = self._dissipation()
+        if tuple(self.potentials) != POTENTIAL_TERMS or tuple(self.dissipative) != DISSIPATION_TERMS:
+            raise RuntimeError("Model._potentials/_dissipation must list the terms of POTENTIAL_TERMS and "
+                               "DISSIPATION_TERMS, in that order (they name the energy/dissipation outputs)")
+        self.V = sum(self.potentials.values())
+        # potential terms whose force enters f in closed form instead of by AD of their energy
+        self.closed_form_forces = {"member_contact": self.members.elastic_force}
         self.Q_motor = motor_force(kin)
         self.f = self._forces()
 
@@ -141,15 +144,15 @@ class Model:
             "cable_damping": diss.cable_damping(kin, par, self.cable_state),
             "joint_damping": diss.joint_damping(kin, par),
             "roll_damping": diss.roll_damping(kin, par),
-            "ground_damping": diss.ground_damping(kin, ground) if ground else diss.none(kin),
-            "friction": diss.friction(kin, par, ground) if ground else diss.none(kin),
+            "ground_damping": diss.ground_damping(kin, ground) if ground else diss.absent(kin),
+            "friction": diss.friction(kin, par, ground) if ground else diss.absent(kin),
             "member_damping": diss.member_damping(kin, self.members),
         }
 
     def _forces(self) -> ca.SX:
-        """``f = −∂V/∂q + Σ Q_diss + Q_u`` (N), the closed-form forces of :data:`CLOSED_FORM_FORCES` in
-        place of the AD gradient of their energies."""
-        closed_form = {"member_contact": self.members.elastic_force}
+        """``f = −∂V/∂q + Σ Q_diss + Q_u`` (N), with the forces of ``closed_form_forces`` in place of the
+        AD gradient of their energies."""
+        closed_form = self.closed_form_forces
         by_ad = self.V - sum(self.potentials[k] for k in closed_form)
         return (-ca.gradient(by_ad, self.q) + sum(closed_form.values())
                 + sum(d.force for d in self.dissipative.values()) + self.Q_motor)
@@ -290,11 +293,13 @@ class Model:
         return configuration.joint_initial_positions(self, X_end, p)
 
     def reference_configuration(self, p, face=None, height: float = 0.0) -> np.ndarray:
-        """``q`` of the undeformed structure (:func:`~el_tensegrity.model.configuration.reference_configuration`)."""
+        """``q`` of the undeformed structure, legs at their rest angle, optionally resting on ``face``
+        (:func:`~el_tensegrity.model.configuration.reference_configuration`)."""
         return configuration.reference_configuration(self, p, face, height)
 
     def project(self, q, v, p, tol: float = 1e-13, max_iter: int = 50):
-        """Project ``(q, v)`` onto the rigid-member constraints (:func:`~el_tensegrity.model.configuration.project`)."""
+        """Project ``(q, v)`` onto the rigid-member constraints
+        (:func:`~el_tensegrity.model.configuration.project`)."""
         return configuration.project(self, q, v, p, tol, max_iter)
 
 
@@ -307,7 +312,7 @@ def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed"
     topology : the tensegrity (default: :func:`~el_tensegrity.topology.icosahedron`).
     fidelity : ``"jointed"`` (each joint a node, rigid half-bars, roll spring) or ``"lumped"`` (end nodes
         only, joint angle from the end-node distance, report chapters 2, 3, 5).
-    cable_law : ``"exact"`` (tension-only switch) or ``"smooth"`` (softplus of width ``cable_smoothing``).
+    cable_law : ``"exact"`` (tension-only switch) or ``"smooth"`` (softplus of width ``Params.cable_smoothing_m``).
     ground : include the ground plane z = 0 (Hunt–Crossley normal force, Coulomb–Stribeck friction).
     member_contact : include the member–member contact penalty between every pair of solid segments that
         share no node (:mod:`el_tensegrity.model.contact`).  Default: the value of ``ground`` (contact

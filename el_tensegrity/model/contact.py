@@ -33,7 +33,8 @@ with ``a = u·u, b = u·w, c = w·w, d = u·r₀, e = w·r₀, r₀ = P₀ − Q
 re-projection (it changes nothing when t was not clamped), so the result is the true minimum distance for
 every configuration; the ``max(…, ε a c)`` guard (sin²θ ≥ ε = 1e-8) keeps the value and its derivative
 finite for parallel segments, where the numerator vanishes too and any point of the overlap is a closest
-point; ``a`` and ``c`` carry ``+ε_L²`` so that degenerate (zero-length) segments stay finite.  The distance is regularised as ``sqrt(|P − Q|² + ε_L²)``.
+point; ``a`` and ``c`` carry ``+ε_L²`` so that degenerate (zero-length) segments stay finite.  The
+distance is regularised as ``sqrt(|P − Q|² + ε_L²)``.
 
 Pairs: every pair of segments that does not share a node (the two halves of one leg share their joint and
 never touch elsewhere).  For the icosahedron that is 60 half-bar pairs (15 leg pairs for ``lumped`` × 4
@@ -152,7 +153,6 @@ class GroundContact:
     """
 
     def __init__(self, kin, par):
-        self.kin = kin
         self.depth = ca.fmax(-kin.heights, 0)
         self.elastic_force = []
         self.normal_force = ca.SX.zeros(kin.n_nodes)

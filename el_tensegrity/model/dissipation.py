@@ -38,7 +38,7 @@ from .contact import GroundContact, MemberContact
 from .kinematics import Kinematics, ParameterSymbols
 
 __all__ = ["DISSIPATION_TERMS", "DAMPING_PARAMETERS", "STRUCTURAL_DAMPING", "Dissipation", "cable_damping",
-           "joint_damping", "roll_damping", "ground_damping", "friction", "member_damping", "none",
+           "joint_damping", "roll_damping", "ground_damping", "friction", "member_damping", "absent",
            "scale_damping"]
 
 #: The dissipation mechanisms in the order of the ``dissipation`` Function's outputs.
@@ -78,7 +78,7 @@ def _force(Q, v) -> Dissipation:
     return Dissipation(Q, -ca.dot(Q, v))
 
 
-def none(kin: Kinematics) -> Dissipation:
+def absent(kin: Kinematics) -> Dissipation:
     """A mechanism absent from this model (no ground, no member pairs): zero force, zero power."""
     return _force(ca.SX.zeros(kin.nq), kin.v)
 

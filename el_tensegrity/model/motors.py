@@ -3,7 +3,8 @@ r"""The joint motors: generalised force by virtual work and the power each motor
 A torque ``u_k`` (N·m) about leg k's joint, **positive closing the joint** (decreasing α_k), does the
 virtual work ``δW = −u_k δα_k``, so its generalised force is ``Q_u = −(∂α/∂q)ᵀ u`` and the power it
 delivers to the structure is ``P_k = −u_k α̇_k`` (W; > 0 while the joint moves the way the torque turns
-it, e.g. a positive torque on a closing joint).  Report eq 2.10 is the same torque written as a force on the end nodes.
+it, e.g. a positive torque on a closing joint).  Report eq 2.10 is the same torque written as a force on
+the end nodes.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ __all__ = ["FIDELITIES", "CABLE_LAWS", "check_option"]
 
 #: ``jointed``: each joint a node, rigid half-bars, roll spring; ``lumped``: end nodes only (report ch. 2, 3, 5).
 FIDELITIES = ("jointed", "lumped")
-#: ``exact``: tension-only switch; ``smooth``: softplus of width ``cable_smoothing`` (for optimisers).
+#: ``exact``: tension-only switch; ``smooth``: softplus of width ``Params.cable_smoothing_m`` (for optimisers).
 CABLE_LAWS = ("exact", "smooth")
 
 

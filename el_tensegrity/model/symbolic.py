@@ -16,7 +16,7 @@ __all__ = ["EPS_LENGTH", "EPS_AREA", "EPS_ROLL", "EPS_REFERENCE", "safe_norm", "
 EPS_LENGTH = 1e-9  # m: regularisation of Euclidean lengths, bias ~ ε²/(2 d)
 EPS_AREA = 1e-12  # m²: regularisation of |a × b| in joint angles
 EPS_ROLL = 1e-6  # m: regularisation of the roll-angle half-angle formula
-EPS_REFERENCE = 1e-3  # m: regularisation of the roll reference direction (see model/assemble.py)
+EPS_REFERENCE = 1e-3  # m: regularisation of the roll reference direction (see model/kinematics.py)
 
 
 def safe_norm(x, eps: float = EPS_LENGTH):

@@ -205,7 +205,8 @@ def parameter_vector(params, topology: Topology, overrides: dict | None = None,
     prefer setting the fields, which a TOML file keeps.
     """
     if stabilisation_rate is not None:
-        stabilisation_rate = FIELD_RULES["stabilisation_rate_per_s"].check("stabilisation_rate", stabilisation_rate)
+        stabilisation_rate = FIELD_RULES["stabilisation_rate_per_s"].check("stabilisation_rate",
+                                                                           stabilisation_rate)
     if cable_smoothing is not None:
         cable_smoothing = FIELD_RULES["cable_smoothing_m"].check("cable_smoothing", cable_smoothing)
     layout = make_layout(topology)
