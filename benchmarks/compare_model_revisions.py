@@ -127,7 +127,7 @@ def compare(base: str, n_states: int) -> int:
         archive = Path(tmp) / "base.tar"
         subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), base, "el_tensegrity"], check=True)
         with tarfile.open(archive) as tf:
-            tf.extractall(Path(tmp) / "base")
+            tf.extractall(Path(tmp) / "base", **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
         out = Path(tmp) / "dump.json"
         env = dict(os.environ, PYTHONPATH=str(Path(tmp) / "base"))
         subprocess.run([sys.executable, __file__, "--dump", str(out), "--states", str(n_states)], check=True,
