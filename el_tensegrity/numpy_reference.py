@@ -8,7 +8,9 @@ give the same accelerations to 1e-9) and the baseline of ``benchmarks/bench_sim.
 side, and ``scipy.integrate.solve_ivp`` wall time for the standard jump).
 
 Only the ``jointed`` fidelity with legs (no rigid bars) is implemented, with ground and member contact,
-exact (tension-only) cables — the configuration the simulator uses for the robot.
+exact (tension-only) cables — the configuration the simulator uses for the robot; legs with a parallel
+partner (the robot) and without one (the prism with legs, a single leg: roll reference from the centroid
+of every end node).
 """
 
 from __future__ import annotations
@@ -150,7 +152,6 @@ class NumpyRobot:
                 gp_nodes = {i: gp[0:3], j: gp[3:6], J: gp[6:9]}
                 for n in range(self.n_end):
                     gp_nodes[n] = gp_nodes.get(n, 0) + gp[9 + 3 * n:12 + 3 * n]
-                del idx, cen
             else:
                 pi, pj = t.legs[prt]
                 zz = np.r_[X[i], X[j], X[J], X[pi], X[pj]]
