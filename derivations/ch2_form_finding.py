@@ -241,7 +241,8 @@ def stored_energy_numbers() -> dict:
     return {
         "dE_torsion_eq216_J": dE_t, "dE_torsion_model_J": terms["torsion"],
         "Ec_eq217_J": Ec_report, "dE_cable_model_J": terms["cable"],
-        "dE_gravity_J": terms["gravity"], "dE_other_J": sum(v for k, v in terms.items() if k not in ("torsion", "cable", "gravity")),
+        "dE_gravity_J": terms["gravity"],
+        "dE_other_J": sum(v for k, v in terms.items() if k not in ("torsion", "cable", "gravity")),
         "dV_J": sum(terms.values()), "W_quadrature_J": W,
         "U_J": res.U_J, "U_report_J": U_report, "theta_deg": res.theta_deg, "mass_kg": comp.mass_kg,
         "total_mass_params_kg": params.total_mass_kg(6), "mg_N": mg,

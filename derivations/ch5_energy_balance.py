@@ -1,8 +1,9 @@
 """Why the report's chapter-5 model could not balance energy: its dynamics integrated beside ours.
 
-The same passive, undamped motion is integrated with the report's formulation and with ours.  All runs start from the same state of the lumped icosahedron (table 2.2, no damping, gravity on): the rest
-shape with the end nodes moved 0.5 % towards their centroid, random node velocities of 0.2 m/s RMS.  All use
-the model's potential V (gravity, cables, torsion springs, the joint barrier), so they differ only in the
+The same passive, undamped motion is integrated with the report's formulation and with ours.  All runs
+start from the same state of the lumped icosahedron (table 2.2, no damping, gravity on): the rest shape
+with the end nodes moved 0.5 % towards their centroid, random node velocities of 0.2 m/s RMS.  All use the
+model's potential V (gravity, cables, torsion springs, the joint barrier), so they differ only in the
 kinetic energy and the equations of motion.
 
 * **Ours** — ``el_tensegrity.sim.integrate`` on the model's ODE (constant M, complete Euler–Lagrange).
@@ -20,7 +21,11 @@ The energy rate of a formulation ``M q̈ = P(−∇V − Ṁq̇)`` (P = M M⁺ t
             (eq 5.4's missing −∂T/∂q)   (forces along the folding directions, which M cannot take)
 
 Both powers are integrated as quadrature states beside the motion, and their sum is checked against the
-energy change — the explanation is itself a number that must match.
+energy change — the explanation is itself a number that must match.  The first term is the one eq 5.4
+drops; the second, which dominates, comes from eq 5.12's massless folding.  It is what the report saw in
+section 6.1: the barrier "did not seem to have a great effect … the limit of 160° leg angle can still be
+exceeded", and "the transfer of potential energy to kinetic energy is not going as it should" — the
+barrier and the torsion springs push along exactly the directions its mass matrix cannot accelerate.
 """
 
 from __future__ import annotations
@@ -133,8 +138,8 @@ def check_energy_balance_as_written() -> Derivation:
         f"ΔE/E₀ = {sig(r['drift_rel'][0], 2)} after {r['t'][0] * 1e3:g} ms, {sig(r['drift_rel'][1], 2)} after "
         f"{r['t'][1] * 1e3:g} ms; α reaches {r['alpha_max_deg'][1]:.1f}° (limit 160°)",
         False if ok else None,
-        f"{sig(100 * share_null, 5)} % of ΔE (at {r['t'][0] * 1e3:g} ms) is work of the forces along the massless folding "
-        f"directions; eq 5.4's missing ½q̇ᵀṀq̇ adds {sig(r['W_missing_J'][0], 2)} J (sum = ΔE "
+        f"{sig(100 * share_null, 5)} % of ΔE (at {r['t'][0] * 1e3:g} ms) is work of the forces along the massless "
+        f"folding directions; eq 5.4's missing ½q̇ᵀṀq̇ adds {sig(r['W_missing_J'][0], 2)} J (sum = ΔE "
         f"{below(r['balance_rel'], 1e-6)})",
         values=n)
 

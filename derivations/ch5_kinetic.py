@@ -126,8 +126,8 @@ def check_eq_5_2_5_3_angular_velocity() -> Derivation:
     bdot = ca.cross(w_, b_)
     d2 = ca.dot(b_, b_)
     m, r = 0.66, 0.005
-    F = ca.Function("w", [b_, w_], [ca.cross(b_, bdot) / ca.sqrt(d2), m * (3 * r ** 2 + d2) / (12 * d2) * ca.cross(b_, bdot),
-                                    m * (3 * r ** 2 + d2) / 12 * w_])
+    inertia = m * (3 * r ** 2 + d2) / 12
+    F = ca.Function("w", [b_, w_], [ca.cross(b_, bdot) / ca.sqrt(d2), inertia / d2 * ca.cross(b_, bdot), inertia * w_])
     rng = np.random.default_rng(52)
     ratio_err, e_h = 0.0, 0.0
     for _ in range(5):
@@ -139,7 +139,8 @@ def check_eq_5_2_5_3_angular_velocity() -> Derivation:
         e_h = max(e_h, _rel(h53, h_true))
     return Derivation("5.2–5.3", "ω_k = b_k × ḃ_k/d_k;  h_k = m(3r² + d²)/(12d²) b_k × ḃ_k",
                       f"ω = b × ḃ/d²; eq 5.3's h = I_⊥ω ({below(e_h, 1e-14)})",
-                      f"eq 5.2's ω = d × the true ω ({below(ratio_err, 1e-14)})", False if max(ratio_err, e_h) < 1e-14 else None,
+                      f"eq 5.2's ω = d × the true ω ({below(ratio_err, 1e-14)})",
+                      False if max(ratio_err, e_h) < 1e-14 else None,
                       "eq 5.2 divides by d instead of d² (eq 5.3, which divides by d², is right)",
                       values={"ratio_err": ratio_err, "err_h": e_h})
 
@@ -230,14 +231,16 @@ def check_eq_5_13_momentum_and_mass_matrix() -> Derivation:
         e_p = max(e_p, _rel(M @ v - Mf @ q, p_(q, v)))
         e_m = max(e_m, _rel(M + Mqq, M_ad(q, v)))
     return Derivation("5.12–5.13 (∂T/∂q̇, M_q̈)", "∂T/∂q̇ = q̇ᵀM − qᵀM_f;  M_q̈ = M − Σ (X_kᵀX_kq/d)(I X_kᵀX_k/d³)",
-                      f"AD of eq 5.12's T: rel. diff. {below(max(e_p, e_m), 1e-12)}", "the same (M_q̈ read as an outer product)",
-                      max(e_p, e_m) < 1e-12, "consistent with the report's own T (which is the problem: see the folding rows)",
+                      f"AD of eq 5.12's T: rel. diff. {below(max(e_p, e_m), 1e-12)}",
+                      "the same (M_q̈ read as an outer product)", max(e_p, e_m) < 1e-12,
+                      "consistent with the report's own T (which is the problem: see the folding rows)",
                       values={"err_momentum": e_p, "err_mass": e_m})
 
 
 def _velocity_terms(rk, q, v, third: str, sign: float):
     """d/dt(∂T/∂q̇) − M_q̈ q̈ as eq 5.13/5.14 assemble it: (Ṁ − M_f) q̇ + sign · M_q q, with M_q's third term as
-    printed (``third="report"``: (q̇ᵀXᵀXq̇/d)(qᵀXᵀXq̇/d²)ḋ · I XᵀX/d³) or derived (``"derived"``: (I/d⁴)(|ḃ|² − ḋ²) XᵀX)."""
+    printed (``third="report"``: (q̇ᵀXᵀXq̇/d)(qᵀXᵀXq̇/d²)ḋ · I XᵀX/d³) or derived (``"derived"``:
+    (I/d⁴)(|ḃ|² − ḋ²) XᵀX)."""
     out = np.zeros_like(q)
     for X in rk.X:
         b, bd = X @ q, X @ v
@@ -277,7 +280,8 @@ def check_eq_5_13_velocity_terms() -> Derivation:
                       f"derived: + M_q with third term (I/d⁴)(|ḃ|² − ḋ²)XᵀX = AD {below(e_derived, 1e-12)}",
                       f"as printed: rel. error up to {sig(e_printed, 2)} (the better of the two signs)",
                       False if e_derived < 1e-12 and e_printed > 1e-3 else None,
-                      "M_q's third term is not quadratic in q̇ (dimensionally wrong) and the M_q term has the wrong sign",
+                      "M_q's third term is not quadratic in q̇ (dimensionally wrong) and the M_q term has the "
+                      "wrong sign",
                       values={"err_printed": e_printed, "err_derived": e_derived, "degree_difference": degree})
 
 
@@ -307,7 +311,8 @@ def check_mass_matrix_rank() -> Derivation:
     ok = set(ranks) == {30} and null_err < 1e-12 and in_range < 1e-10 and ours.min() > 0
     return Derivation("5.12–5.15 (M_q̈ singular)", "M_q̈ [δq̈; δλ] = ξ solvable (eq 5.15)",
                       f"constant M, eigenvalues {ours.min():.4f}–{ours.max():.4f} kg",
-                      f"rank {ranks[0]} of {model.nq}; null space = the 6 folding directions ({below(null_err, 1e-12)})",
+                      f"rank {ranks[0]} of {model.nq}; null space = the 6 folding directions "
+                      f"({below(null_err, 1e-12)})",
                       False if ok else None,
                       "the torsion-spring and barrier forces lie in the null space of M_q̈ (share outside "
                       f"{below(in_range, 1e-10)}): they cannot accelerate anything",
@@ -401,14 +406,14 @@ def check_eq_5_16_5_18_leg_constraints() -> Derivation:
         e_ours = max(e_ours, _rel(J, Jref))
     ok = (max(abs(r - 2) for r in ratios) < 1e-12 and e_518 < 1e-12 and d_zero > ll and e_ours < 1e-12)
     return Derivation("5.16–5.18", "R_k = qᵀX_kᵀX_kq − l_k sin(α_k/2), R_q = qᵀX_kᵀX_k, q̇ᵀR_qq q̇ = 2q̇ᵀX_kᵀX_kq̇",
-                      f"AD: ∂R_k/∂q = 2qᵀX_kᵀX_k, 5.18 {below(e_518, 1e-12)}; ours: half-bars g = (|Δ|² − l_h²)/(2l_h), "
-                      f"J = Δᵀ/l_h ({below(e_ours, 1e-12)})",
+                      f"AD: ∂R_k/∂q = 2qᵀX_kᵀX_k, 5.18 {below(e_518, 1e-12)}; ours: half-bars "
+                      f"g = (|Δ|² − l_h²)/(2l_h), J = Δᵀ/l_h ({below(e_ours, 1e-12)})",
                       f"R_q = ½ × AD; R_k = 0 at d = {d_zero:.3f} m > l_l = {ll:g} m", False if ok else None,
                       "5.17 drops the factor 2 (5.18 has it); 5.16 compares m² with m, so no leg can satisfy it",
-                      values={"ratio_range": (float(min(ratios)), float(max(ratios))), "err_518": e_518, "d_zero_m": d_zero,
-                              "err_ours": e_ours})
+                      values={"ratio_range": (float(min(ratios)), float(max(ratios))), "err_518": e_518,
+                              "d_zero_m": d_zero, "err_ours": e_ours})
 
 
-CHECKS = [check_eq_5_2_5_3_angular_velocity, check_eq_5_12_rigid_rod, check_eq_5_12_report_kinetic_energy, check_eq_5_13_momentum_and_mass_matrix,
-          check_eq_5_13_velocity_terms, check_mass_matrix_rank, check_eq_5_4_missing_term,
-          check_eq_5_16_5_18_leg_constraints]
+CHECKS = [check_eq_5_2_5_3_angular_velocity, check_eq_5_12_rigid_rod, check_eq_5_12_report_kinetic_energy,
+          check_eq_5_13_momentum_and_mass_matrix, check_eq_5_13_velocity_terms, check_mass_matrix_rank,
+          check_eq_5_4_missing_term, check_eq_5_16_5_18_leg_constraints]

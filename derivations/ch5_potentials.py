@@ -120,7 +120,8 @@ def check_eq_5_8_torsion_energy() -> Derivation:
         e_line2.append(_rel(0.5 * kap * np.sum((np.arccos((ll ** 2 - 2 * d2) / ll ** 2) - ar) ** 2), ours))
     ok_readings = max(e_line1 + e_line2) < 1e-12
     return Derivation("5.8", "V_l = ½Σκ(cos((l_l² − 2qᵀX_kᵀX_kq)/l_l²) − α_r)²",
-                      f"with cos⁻¹: line 1 (l_l = half-bar) and line 2 (l_l = leg) − model {below(max(e_line1 + e_line2), 1e-12)}",
+                      f"with cos⁻¹: line 1 (l_l = half-bar) and line 2 (l_l = leg) − model "
+                      f"{below(max(e_line1 + e_line2), 1e-12)}",
                       f"cos as printed: V_l = {sig(first[0], 3)} J where the model has {sig(first[1], 3)} J",
                       False if ok_readings and min(e_lit) > 0.1 else None,
                       "cos must be cos⁻¹, and l_l means the half-bar in line 1 but the whole leg in line 2",
@@ -149,7 +150,8 @@ def check_eq_5_11_torsion_gradient() -> Derivation:
     r = float(np.mean(ratios))
     spread = float(np.max(np.abs(np.array(ratios) / ll ** 2 - 1)))
     return Derivation("5.11", "∂V_l/∂q = Σ 4κ(cos⁻¹f_k − α_r)/√(1 − f_k²) b_kᵀX_k",
-                      f"AD gradient of the torsion energy = the report's / l_l² (rel. diff. {below(max(e_fixed), 1e-12)})",
+                      f"AD gradient of the torsion energy = the report's / l_l² (rel. diff. "
+                      f"{below(max(e_fixed), 1e-12)})",
                       f"{sig(r, 6)} m² × the AD gradient", False if spread < 1e-10 else None,
                       f"the 1/l_l² of ∂f/∂q is lost: the report's gradient is l_l² = {ll ** 2:g} m² times the true "
                       "one (units N·m², not N)", values={"ratio": r, "ratio_spread": spread, "err_fixed": max(e_fixed)})
@@ -200,12 +202,13 @@ def check_acos_derivative() -> Derivation:
     q_near = np.r_[0, 0, 0, np.array([lh, 0, 0]) + ww, lh, 0, 0]
     err_atan2 = abs(float(m_j["joint_angles"](q_near, pv_j)[0]) - (np.pi - eps))
     report_bad = (not np.isfinite(report_chord[0]) and np.isnan(report_chord[1]) and not np.all(np.isfinite(g_acos)))
-    ours_ok = (np.isfinite(ours_chord[0]) and abs(ours_chord[1] - np.pi) < 1e-8 and np.isfinite(g_ours)
+    ours_ok = (np.isfinite(ours_chord[0]) and abs(ours_chord[1] - np.pi) < 1e-8 and g_ours < 1e-6
                and err_atan2 < 1e-12)
     return Derivation(
         "5.8, 3.2 (cos⁻¹)", "α = cos⁻¹(f), dα/dt = −ḟ/√(1 − f²)",
         f"atan2 forms at a straight leg: finite gradients (|∇α| = {sig(ours_chord[0], 2)} m⁻¹ lumped, "
-        f"{sig(g_ours, 2)} m⁻¹ jointed); α = π − {sig(np.pi - ours_chord[1], 1)} beyond it; error at π − 1e-8: {below(err_atan2, 1e-12)} rad",
+        f"{below(g_ours, 1e-6)} m⁻¹ jointed: the regularised |u × w| is flat there); α = π − "
+        f"{sig(np.pi - ours_chord[1], 1)} beyond it; error at π − 1e-8: {below(err_atan2, 1e-12)} rad",
         f"dα/dd = {report_chord[0]} at the straight leg, α = {report_chord[1]} just beyond it, ∇α = NaN (dot-product "
         f"form); error at π − 1e-8: {sig(err_acos, 2)} rad",
         False if report_bad and ours_ok else None,
@@ -258,7 +261,8 @@ def check_eq_3_2_joint_rate() -> Derivation:
         errs.append(abs(ours - rep) / abs(rep))
     err = max(errs)
     return Derivation("3.2", "α̇ = 2x·v/√(|x|²(l_i² − |x|²))", f"AD of the model's α: rel. diff. {below(err, 1e-10)}",
-                      "the same", err < 1e-10, "the rate agrees; the damping force c_t α̇ then lacks the lever arm dα/dd",
+                      "the same", err < 1e-10,
+                      "the rate agrees; the damping force c_t α̇ then lacks the lever arm dα/dd",
                       values={"err": err})
 
 

@@ -64,8 +64,8 @@ def check_eq_6_1_ours() -> Derivation:
             e_grad = max(e_grad, float(np.max(np.abs(gE - dref)) / np.max(np.abs(dref))))
     err = max(e_val, e_grad)
     return Derivation("6.1 (ours)", "a steep potential keeps α in [α_min, α_max]",
-                      f"model energy and AD gradient = E₀[e^p(α−α_max) + e^p(α_min−α)] {below(err, 1e-12)} (both fidelities, "
-                      f"α from 25° to 165°)", "—", err < 1e-12,
+                      f"model energy and AD gradient = E₀[e^p(α−α_max) + e^p(α_min−α)] {below(err, 1e-12)} "
+                      "(both fidelities, α from 25° to 165°)", "—", err < 1e-12,
                       f"E₀ = {E0:g} J, p = {steep:g}/rad, α_min = {p.joint_min_deg:g}°, α_max = {p.joint_max_deg:g}°",
                       values={"err_value": e_val, "err_grad": e_grad})
 
@@ -87,9 +87,10 @@ def check_eq_6_1_walls() -> Derivation:
     off = printed[1] is None and printed[0] is not None and printed[0] > p.joint_min_deg + 45
     return Derivation("6.1 (form)", "R = e^−p(bᵀb − d₁) + e^p(bᵀb − d₂), d₁, d₂ the nodal separations at the limits",
                       f"with d₁², d₂²: walls at {squared[0]:.2f}° and {squared[1]:.2f}° (= α_min, α_max, as ours)",
-                      f"as printed: lower wall at {printed[0]:.1f}°, upper wall unreachable (needs d = {math.sqrt(d2):.3f} m "
-                      f"> l_l = {p.leg_length_m:g} m)", False if ok_sq and off else None,
-                      "bᵀb − d compares m² with m; written in α (ours) the walls and their steepness do not depend on l_h",
+                      f"as printed: lower wall at {printed[0]:.1f}°, upper wall unreachable (needs "
+                      f"d = {math.sqrt(d2):.3f} m > l_l = {p.leg_length_m:g} m)", False if ok_sq and off else None,
+                      "bᵀb − d compares m² with m; written in α (ours) the walls and their steepness do not "
+                      "depend on l_h",
                       values={"d1_m": d1, "d2_m": d2, "walls_printed_deg": printed, "walls_squared_deg": squared})
 
 
@@ -109,12 +110,14 @@ def check_eq_6_1_gradient() -> Derivation:
         qq = _leg_at(a, lh, "lumped")
         ad, rep, _ = (x.full().ravel() for x in F(qq))
         bb = qq[3:] - qq[:3]
-        fixed = 2 * steep * np.r_[-bb, bb] * (-math.exp(-steep * (bb @ bb - d1 ** 2)) + math.exp(steep * (bb @ bb - d2 ** 2)))
+        walls = -math.exp(-steep * (bb @ bb - d1 ** 2)) + math.exp(steep * (bb @ bb - d2 ** 2))
+        fixed = 2 * steep * np.r_[-bb, bb] * walls
         e_report = max(e_report, float(np.max(np.abs(rep - ad)) / np.max(np.abs(ad))))
         e_fixed = max(e_fixed, float(np.max(np.abs(fixed - ad)) / np.max(np.abs(ad))))
     return Derivation("6.1 (∂R/∂q)", "∂R/∂q = 2p qᵀX_kᵀX_k [e^−p(bᵀb − d₁) + e^p(bᵀb − d₂)]",
                       f"AD: the first term enters with −2p ({below(e_fixed, 1e-12)})",
-                      f"rel. error up to {sig(e_report, 3)} near the lower wall", False if e_fixed < 1e-12 and e_report > 0.5 else None,
+                      f"rel. error up to {sig(e_report, 3)} near the lower wall",
+                      False if e_fixed < 1e-12 and e_report > 0.5 else None,
                       "the sign of the lower-wall term is flipped: that wall would pull the leg shut",
                       values={"err_report": e_report, "err_fixed": e_fixed})
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
 import el_tensegrity as et
