@@ -108,7 +108,8 @@ def check_eq_2_8_torsion_force() -> Derivation:
     r = float(np.mean(ratios))
     return Derivation("2.8", "F_tor = κ(α_r − α)/(l_l cos(α/2))", f"virtual work: {sig(r, 6)} × the report's",
                       "1 ×", False if np.allclose(ratios, 2.0, rtol=1e-6) else None,
-                      "factor 2: each half-bar carries the whole spring torque, it is not shared by the two ends",
+                      "virtual work gives twice the force: each half-bar carries the whole spring torque, the "
+                      "report shares it between the two ends",
                       values={"ratio": r})
 
 
