@@ -3,7 +3,14 @@
 Conventions
 -----------
 * Node indices are **0-based** in Python.  Labels (``node_labels``) are the report's **1-based** numbers,
-  so node index ``i`` is the report's node ``i + 1`` (label ``"n01"`` … ``"n12"``).
+  so node index ``i`` is the report's node ``i + 1`` (label ``"n01"`` … ``"n12"``).  The labels name the
+  model's symbols (``q_n01_x``), so they must be identifier-like.
+* Leg labels (``leg_labels``) name a leg by its two end nodes, ``"<i>-<j>"``, with each node shown by its
+  label — a default label ``"nNN"`` is shown as its number ``NN`` — so the icosahedron's legs are the report's
+  ``"1-7"`` … ``"6-12"``; a user's labels ``("A", …, "D")`` give ``"A-D"``.
+* The rest face (:attr:`Topology.default_face`) is where form finding and the scenarios stand the structure
+  by default: the ``rest_face`` given at construction, else the first open face with a jumping pair (the
+  2-legged jumping mode), else the first closed face, else the first hull face.
 * A *leg* is a compressible member: two rigid half-bars joined by a revolute joint (torsion spring,
   motor).  A *bar* is a rigid straight member.  A *cable* is a tension-only spring.
 * Connectivity matrices follow the report's eq 5.1: row ``k`` of ``C_b`` (legs then bars) and of ``C_s``
@@ -22,13 +29,18 @@ are a parallel pair whose nodes 1 and 6 lie on the same side; {1, 3, 6} and {1, 
 
 from __future__ import annotations
 
+import json
+import re
 from dataclasses import dataclass, field
+from functools import cached_property
 from itertools import combinations
 from typing import Sequence
 
 import numpy as np
 
 __all__ = ["TopologyError", "Topology", "connectivity_matrix"]
+
+_DEFAULT_LABEL = re.compile(r"n(\d+)")  # the default node label "nNN": shown as the number NN
 
 
 class TopologyError(ValueError):
@@ -56,6 +68,10 @@ class Topology:
     legs, bars, cables : sequences of (i, j) node index pairs (0-based).
     name : str
     pairs : parallel leg pairs (detected when not given).
+    node_labels : one identifier-like label per node (default ``"n01"``, ``"n02"``, …).
+    rest_face : 3 node indices of a hull face the structure stands on by default (see
+        :attr:`default_face`); must be a face of the convex hull of ``nodes``.
+    leg_labels : one label per leg (default from the node labels, ``"1-7"`` for the icosahedron's first leg).
     """
 
     nodes: np.ndarray
@@ -65,6 +81,8 @@ class Topology:
     name: str = "tensegrity"
     pairs: tuple[tuple[int, int], ...] | None = None
     node_labels: tuple[str, ...] = field(default=())
+    rest_face: tuple[int, int, int] | None = None
+    leg_labels: tuple[str, ...] = field(default=())
 
     def __post_init__(self):
         X = np.asarray(self.nodes, dtype=float)
@@ -129,6 +147,17 @@ class Topology:
             object.__setattr__(self, "node_labels", tuple(f"n{i + 1:02d}" for i in range(n)))
         elif len(self.node_labels) != n:
             raise TopologyError(f"node_labels has {len(self.node_labels)} entries, expected {n}")
+        else:
+            object.__setattr__(self, "node_labels", tuple(str(s) for s in self.node_labels))
+        if not self.leg_labels:
+            short = self.short_node_labels
+            object.__setattr__(self, "leg_labels", tuple(f"{short[i]}-{short[j]}" for i, j in self.legs))
+        elif len(self.leg_labels) != self.n_legs:
+            raise TopologyError(f"leg_labels has {len(self.leg_labels)} entries, expected {self.n_legs} (one per leg)")
+        else:
+            object.__setattr__(self, "leg_labels", tuple(str(s) for s in self.leg_labels))
+        if self.rest_face is not None:
+            object.__setattr__(self, "rest_face", self._check_rest_face(self.rest_face))
         if self.pairs is None:
             object.__setattr__(self, "pairs", self._detect_pairs())
         else:
@@ -195,7 +224,62 @@ class Topology:
             return ()  # ambiguous: several parallel legs, no unique partner
         return tuple(pairs)
 
+    # ------------------------------------------------------------------ labels and content
+    @property
+    def short_node_labels(self) -> tuple[str, ...]:
+        """Node labels as shown to users: a default label ``"nNN"`` as its number ``"NN"`` (the report's node
+        number), any other label unchanged."""
+        return tuple(str(int(m.group(1))) if (m := _DEFAULT_LABEL.fullmatch(s)) else s for s in self.node_labels)
+
+    def key(self) -> dict:
+        """The content that defines the structure (nodes rounded to 1e-12 m, members, parallel pairs): equal
+        keys mean equal structures, whatever the Python object.  Labels and the rest face are not part of it."""
+        return {"nodes": np.round(self.nodes, 12).tolist(), "legs": [list(m) for m in self.legs],
+                "bars": [list(m) for m in self.bars], "cables": [list(m) for m in self.cables],
+                "pairs": [list(m) for m in self.pairs]}
+
+    def key_string(self) -> str:
+        """:meth:`key` as a canonical JSON string (hashable; a cache key)."""
+        return json.dumps(self.key(), sort_keys=True, separators=(",", ":"))
+
     # ------------------------------------------------------------------ faces
+    @cached_property
+    def default_face(self) -> tuple[int, int, int] | None:
+        """The rest face: ``rest_face`` if given, else the first open face with a jumping pair, else the first
+        closed face, else the first hull face (node indices in ascending order); None without a 3-D hull."""
+        if self.rest_face is not None:
+            return self.rest_face
+        from scipy.spatial import QhullError
+
+        try:
+            faces = self.faces()
+        except QhullError:  # fewer than 4 nodes, or all coplanar
+            return None
+        for group in ([f for f in self.open_faces() if self.jumping_pair(f) is not None], self.closed_faces(), faces):
+            if group:
+                return tuple(sorted(group[0]))
+        return None
+
+    def _check_rest_face(self, face) -> tuple[int, int, int]:
+        try:
+            fc = tuple(int(i) for i in face)
+            ok = len(fc) == 3 and len(set(fc)) == 3 and all(int(i) == i for i in face)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise TopologyError(f"rest_face = {face!r} is not allowed: must be 3 distinct node indices")
+        from scipy.spatial import QhullError
+
+        try:
+            faces = {frozenset(f) for f in self.faces()}
+        except QhullError:  # no 3-D hull
+            faces = set()
+        if frozenset(fc) not in faces:
+            raise TopologyError(f"rest_face = {face!r} is not allowed: must be a face of the convex hull of the "
+                                f"nodes; faces: {', '.join(str(tuple(sorted(f))) for f in self.faces())}"
+                                if faces else f"rest_face = {face!r} is not allowed: the nodes span no 3-D hull")
+        return fc
+
     def faces(self) -> list[tuple[int, int, int]]:
         """Triangular faces of the convex hull of the reference nodes, outward-oriented."""
         from scipy.spatial import ConvexHull
@@ -252,4 +336,5 @@ class Topology:
             "parallel_pairs": [list(p) for p in self.pairs],
             "n_closed_faces": len(self.closed_faces()),
             "n_open_faces": len(self.open_faces()),
+            "default_face": None if self.default_face is None else list(self.default_face),
         }

@@ -15,8 +15,9 @@ from .core import Topology, TopologyError
 
 __all__ = ["icosahedron", "prism", "single_leg", "single_bar", "DEFAULT_FACE"]
 
-#: The icosahedron's default rest face: report nodes {1, 3, 6}, an open face whose jumping pair is legs
-#: 1–7 and 6–12 (0-based node indices).
+#: The icosahedron's rest face: report nodes {1, 3, 6}, an open face whose jumping pair is legs 1–7 and
+#: 6–12 (0-based node indices).  It is ``icosahedron().default_face``; other structures carry their own
+#: (:attr:`Topology.default_face`).
 DEFAULT_FACE = (0, 2, 5)
 
 
@@ -45,13 +46,15 @@ def icosahedron(end_distance: float = 1.0) -> Topology:
     cables = tuple((i, j) for i, j in combinations(range(12), 2)
                    if abs(np.linalg.norm(X[i] - X[j]) - lc) < 1e-9 * end_distance)
     assert len(cables) == 24
-    return Topology(nodes=X, legs=legs, cables=cables, name="icosahedron-6leg-24cable")
+    return Topology(nodes=X, legs=legs, cables=cables, name="icosahedron-6leg-24cable", rest_face=DEFAULT_FACE)
 
 
 def prism(radius: float = 0.1, height: float = 0.2, twist_deg: float = 150.0, legs: bool = False) -> Topology:
     """The 3-bar tensegrity prism (two triangles of cables twisted by ``twist_deg``, 3 diagonals).
 
-    With ``legs=True`` the diagonals are jointed legs instead of rigid bars.
+    Nodes 0–2 form the base triangle (z = 0), nodes 3–5 the top one; diagonal ``k`` joins nodes ``k`` and
+    ``k + 3`` (labels ``"1-4"``, ``"2-5"``, ``"3-6"``).  With ``legs=True`` the diagonals are jointed legs
+    instead of rigid bars.  The rest face is the base, ``(0, 1, 2)``.
     """
     th = np.deg2rad(np.arange(3) * 120.0)
     tw = np.deg2rad(twist_deg)
@@ -61,7 +64,7 @@ def prism(radius: float = 0.1, height: float = 0.2, twist_deg: float = 150.0, le
     diag = tuple((k, 3 + k) for k in range(3))
     cables = ((0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3), (0, 4), (1, 5), (2, 3))
     kw = {"legs": diag} if legs else {"bars": diag}
-    return Topology(nodes=X, cables=cables, name="prism-3bar", **kw)
+    return Topology(nodes=X, cables=cables, name="prism-3bar", rest_face=(0, 1, 2), **kw)
 
 
 def single_leg(end_distance: float = 0.25) -> Topology:
