@@ -1,10 +1,13 @@
-"""Matplotlib views of a configuration (the numerical modules never import this one)."""
+"""Matplotlib views of a configuration, a jump and a parameter sweep (the numerical modules never import
+this one at import time; matplotlib itself is imported inside each function)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["plot_structure", "plot_jump", "save_figure_atomic"]
+__all__ = ["plot_structure", "plot_jump", "plot_sweep", "save_figure_atomic"]
 
 
 def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | None = None, ground: bool = False):
@@ -54,12 +57,12 @@ def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | No
     return ax
 
 
-def save_figure_atomic(fig, path, dpi: int = 130) -> None:
+def save_figure_atomic(fig, path, dpi: int = 130, bbox_inches: str | None = "tight") -> None:
     """``fig.savefig`` to a temporary file in the target folder, then rename: no half-written PNGs."""
     from .io import atomic_path
 
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        fig.savefig(tmp, dpi=dpi, bbox_inches=bbox_inches)
 
 
 def plot_jump(res, metrics, path) -> None:
@@ -95,3 +98,56 @@ def plot_jump(res, metrics, path) -> None:
         save_figure_atomic(fig, path, dpi=120)
     finally:
         plt.close(fig)
+
+
+def plot_sweep(result, path, metrics, title: str | None = None):
+    """PNG of a :class:`~el_tensegrity.studies.sweep.SweepResult`: each of ``metrics`` (record keys; those
+    missing are skipped, and with none left the first six numeric columns are drawn) against the first swept
+    parameter, one curve per value of the second.  Points whose status is not 'converged' are hollow
+    markers; a missing value (e.g. U or h of a collapsed point) leaves a gap.  Written atomically; returns
+    the path."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = result.keys()
+    metrics = [k for k in metrics if k in keys] or \
+        [k for k in keys if k not in result.names and k not in ("error", "wall_time_s", "worker_pid")
+         and np.any(np.isfinite(result.column(k)))][:6]
+    n = max(len(metrics), 1)
+    ncol = min(n, 2 if n <= 4 else 3)
+    nrow = math.ceil(n / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.0 * ncol, 3.4 * nrow), squeeze=False)
+    x0 = result.values[0]
+    try:
+        x = np.asarray(x0, float)
+    except (TypeError, ValueError):
+        x = np.arange(len(x0), dtype=float)
+    ok = np.array([s == "converged" for s in result.statuses()]).reshape(result.shape)
+    for ax, key in zip(axes.flat, metrics):
+        Y = result.table(key)
+        if Y.ndim == 1:
+            Y, OK, labels = Y[:, None], ok[:, None], [None]
+        else:
+            OK, labels = ok, [f"{result.names[1]} = {v:g}" for v in result.values[1]]
+        for j in range(Y.shape[1]):
+            line, = ax.plot(x, Y[:, j], "-", label=labels[j])
+            ax.plot(x[OK[:, j]], Y[OK[:, j], j], "o", color=line.get_color(), ms=3.5)
+            ax.plot(x[~OK[:, j]], Y[~OK[:, j], j], "o", mfc="none", color=line.get_color(), ms=5)
+        ax.set_xlabel(result.names[0])
+        ax.set_ylabel(key)
+        ax.grid(True, alpha=0.3)
+        if labels[0] is not None and len(labels) <= 8:
+            ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.axis("off")
+    fig.suptitle(title or f"sweep over {' × '.join(result.names)} (hollow: status not 'converged')", fontsize=10)
+    fig.tight_layout()
+    try:
+        save_figure_atomic(fig, path, dpi=110, bbox_inches=None)
+    finally:
+        plt.close(fig)
+    return Path(path)

@@ -59,7 +59,7 @@ def test_default_process_pool_and_thread_executor_agree(capsys):
     direct = et.statics.formfind(et.preset("optimal").replace(joint_stiffness_Nm_per_rad=50.0), fidelity="lumped")
     assert a.column("h_estimate_m")[1] == pytest.approx(direct.h_estimate_m, rel=1e-9)
     err = capsys.readouterr().err
-    assert "2/2 points" in err  # progress on stderr
+    assert "el_tensegrity: sweep" in err and "2/2" in err  # the package's progress bar, on stderr
 
 
 def test_callable_errors_are_recorded_and_2d_grid_order(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..statics.faces import BCS
 from ._common import add_params_arguments, load_params, write_json_atomic
 
 NAME = "formfind"
@@ -26,33 +27,42 @@ def add_arguments(ap) -> None:
     ap.add_argument("--torque", type=float, default=None, metavar="N·m",
                     help="motor torque on each leg of the jumping pair (> 0 closes the joint; default: the "
                          "parameter set's motor_torque_Nm; 0 = relaxed state only)")
-    ap.add_argument("--face", default="0,2,5", metavar="i,j,k",
-                    help="rest face as 0-based node indices (report label − 1); default 0,2,5 = report nodes "
-                         "1,3,6, an open face (2-legged jumping mode on legs 1–7 and 6–12)")
-    ap.add_argument("--bc", default="support", choices=["support", "contact"],
+    ap.add_argument("--face", default=None, metavar="i,j,k",
+                    help="rest face as 0-based node indices (report label − 1); default: the structure's rest "
+                         "face, 0,2,5 = report nodes 1,3,6 for the icosahedron, an open face (2-legged jumping "
+                         "mode on legs 1–7 and 6–12)")
+    ap.add_argument("--bc", default="support", choices=list(BCS),
                     help="support: the report's boundary condition (face nodes held at z = 0); contact: the "
                          "model's penalty ground (default support)")
     ap.add_argument("--json", metavar="PATH", help="write the full result as JSON (atomically)")
+
+
+def _figure(res, value: float, fmt: str) -> str:
+    """A derived figure, or ``n/a (<status>)`` when the result is not valid (a collapsed / failed state)."""
+    return fmt.format(value) if res.valid else f"n/a ({res.status})"
 
 
 def run(args) -> int:
     from ..statics import formfind
 
     params = load_params(args)
-    face = parse_face(args.face)
+    face = None if args.face is None else parse_face(args.face)
     if args.torque is not None and abs(args.torque) > params.motor_torque_limit_Nm:
         raise ValueError(f"--torque = {args.torque:g} N·m is not allowed: |torque| must be <= "
                          f"motor_torque_limit_Nm = {params.motor_torque_limit_Nm:g} N·m")
     res = formfind(params, args.torque, fidelity=args.fidelity, bc=args.bc, face=face)
     r, c = res.relaxed, res.compressed
+    face = r.face
+    labels = r.leg_labels
+    pair = (f", jumping pair legs {' and '.join(labels[k] for k in res.jumping_legs)}" if res.jumping_legs else "")
     print(f"form finding: {args.fidelity} legs, bc {args.bc}, face {face} (report nodes "
-          f"{[i + 1 for i in face]}), overall status: {res.status}")
+          f"{[i + 1 for i in face]}){pair}, overall status: {res.status}")
     for nm, s in (("relaxed", r), ("compressed", c)):
         if s is None:
             continue
         ce = s.certificate
         print(f"  {nm:10s} status {s.status}" + (f" ({s.message})" if s.message else ""))
-        print(f"    joint angles [deg] {', '.join(f'{a:.2f}' for a in s.joint_angles_deg)}")
+        print(f"    joint angles [deg] " + ", ".join(f"{lb}: {a:.2f}" for lb, a in zip(labels, s.joint_angles_deg)))
         th = "n/a (closed face)" if s.theta_deg is None else f"{s.theta_deg:.2f} deg"
         print(f"    COM height {s.com_height_m:.4f} m, jumping angle {th}, joint clearance "
               f"{s.joint_clearance_m * 1e3:.1f} mm, slack cables {int(s.cable_slack.sum())}")
@@ -61,9 +71,13 @@ def run(args) -> int:
               f"{'prestressed' if ce['prestressed'] else 'NOT prestressed'}")
     if c is not None:
         t = res.U_terms_J
-        print(f"  U = dE_torsion + dE_cable = {t['torsion']:.3f} + {t['cable']:.3f} = {res.U_J:.3f} J "
-              f"(motor work {res.motor_work_J:.3f} J, dE_gravity {t['gravity']:.3f} J)")
-        print(f"  h = U sin(theta) / (m g) = {res.h_estimate_m:.3f} m  (m = {c.mass_kg:.3f} kg)")
+        if res.valid:
+            print(f"  U = dE_torsion + dE_cable = {t['torsion']:.3f} + {t['cable']:.3f} = {res.U_J:.3f} J "
+                  f"(motor work {res.motor_work_J:.3f} J, dE_gravity {t['gravity']:.3f} J)")
+        else:
+            print(f"  U = {_figure(res, res.U_J, '{:.3f} J')}: no stored energy is reported for a "
+                  f"{res.status} state")
+        print(f"  h = U sin(theta) / (m g) = {_figure(res, res.h_estimate_m, '{:.3f} m')}  (m = {c.mass_kg:.3f} kg)")
     if args.json:
         data = res.to_dict()
         data["params"] = params.to_dict()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..statics.faces import BCS
 from ._common import add_params_arguments, load_params
 
 NAME = "sweep"
@@ -18,8 +19,9 @@ def add_arguments(ap) -> None:
     ap.add_argument("--out", default=None, metavar="DIR", help="output folder (default sweep_<param>[_<param2>])")
     ap.add_argument("--torque", type=float, default=None, metavar="N·m",
                     help="torque on the jumping pair (default: motor_torque_Nm of the parameter set)")
-    ap.add_argument("--face", default="0,2,5", metavar="i,j,k", help="rest face, 0-based node indices")
-    ap.add_argument("--bc", default="support", choices=["support", "contact"], help="boundary condition")
+    ap.add_argument("--face", default=None, metavar="i,j,k",
+                    help="rest face, 0-based node indices (default: the structure's rest face, 0,2,5)")
+    ap.add_argument("--bc", default="support", choices=list(BCS), help="boundary condition")
     ap.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     ap.add_argument("--metrics", default=None, help="comma-separated record keys to plot (default: angles, "
                     "theta, clearances, U, h)")
@@ -40,8 +42,8 @@ def run(args) -> int:
         grid[args.param2] = parse_values(args.values2)
     if args.workers < 1:
         raise ValueError(f"--workers = {args.workers} is not allowed: must be >= 1")
-    spec = FormFindSpec(base=params, fidelity=args.fidelity, bc=args.bc, face=parse_face(args.face),
-                        torque=args.torque)
+    spec = FormFindSpec(base=params, fidelity=args.fidelity, bc=args.bc,
+                        face=None if args.face is None else parse_face(args.face), torque=args.torque)
     out = args.out or ("sweep_" + "_".join(grid))
     res = sweep(spec, grid, max_workers=args.workers, progress=not args.no_progress)
     metrics = args.metrics.split(",") if args.metrics else None

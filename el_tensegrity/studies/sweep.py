@@ -12,22 +12,22 @@ every grid point (``params = base.replace(field=value, ...)``) and returns a :cl
   futures) — e.g. a ``ThreadPoolExecutor``, a Dask ``distributed.Client.get_executor()`` or an MPI pool —
   is used as given and not shut down.  Default: a local ``ProcessPoolExecutor`` with ``max_workers=2``.
   Each worker process builds the model and its solvers once (:func:`statics.get_solver` caches per
-  process) and reuses them for all its points.
+  process, by the model's content) and reuses them for all its points.
 * A point that raises is recorded with its ``error`` message; the sweep goes on.  Progress (points done,
-  elapsed, ETA) is shown on stderr.
-* :meth:`SweepResult.save` writes CSV, JSON and PNG plots atomically.
+  rate, ETA, errors) is shown on stderr by :func:`el_tensegrity.progress.progress_bar`.
+* :meth:`SweepResult.save` writes CSV, JSON and PNG plots atomically; the figure is drawn by
+  :func:`el_tensegrity.plotting.plot_sweep` (this module never imports matplotlib).
+* A :class:`FormFindSpec` runs on any topology (``FormFindSpec(topology=prism(legs=True))``); its records
+  carry ``valid`` (False for collapsed / failed points, whose ``U_J``, ``h_estimate_m`` are None).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
-import io
 import json
-import math
 import multiprocessing as mp
 import os
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,9 +36,11 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..io import atomic_path, jsonable as _jsonable
+from ..model import FIDELITIES, check_option
 from ..params import FIELD_RULES, ParameterError, Params, preset
-from ..statics import StaticsError, formfind, get_solver
-from ..topology import DEFAULT_FACE
+from ..progress import progress_bar
+from ..statics import StaticsError, check_bc, formfind, get_solver, resolve_face
+from ..topology import Topology, icosahedron
 
 __all__ = ["FormFindSpec", "SweepResult", "sweep", "parse_values", "DEFAULT_METRICS"]
 
@@ -49,30 +51,46 @@ DEFAULT_METRICS = ("alpha_jump_relaxed_deg", "alpha_jump_compressed_deg", "theta
 
 @dataclass(frozen=True)
 class FormFindSpec:
-    """Picklable description of a form-finding evaluation: ``spec(params) -> summary dict``."""
+    """Picklable description of a form-finding evaluation: ``spec(params) -> summary dict``.
+
+    ``topology``: the structure (default: the icosahedron); ``face``: its rest face (default: the
+    topology's :attr:`~el_tensegrity.topology.Topology.default_face`); ``torque``: N·m on the jumping pair
+    (or one per leg; None = ``params.motor_torque_Nm``).
+    """
 
     base: Params | None = None
     fidelity: str = "jointed"
     bc: str = "support"
-    face: tuple = DEFAULT_FACE
-    torque: float | None = None  # N·m on the jumping pair; None = params.motor_torque_Nm
+    face: tuple | None = None
+    torque: float | tuple | None = None
+    topology: Topology | None = None
 
     def __post_init__(self):
-        if self.fidelity not in ("jointed", "lumped"):
-            raise StaticsError(f"fidelity = {self.fidelity!r} is not allowed: choose 'jointed' or 'lumped'")
-        if self.bc not in ("support", "contact"):
-            raise StaticsError(f"bc = {self.bc!r} is not allowed: choose 'support' or 'contact'")
-        object.__setattr__(self, "face", tuple(int(i) for i in self.face))
+        check_option("fidelity", self.fidelity, FIDELITIES, StaticsError)
+        check_bc(self.bc)
+        if self.topology is not None and not isinstance(self.topology, Topology):
+            raise StaticsError(f"topology = {self.topology!r} is not allowed: must be an "
+                               f"el_tensegrity.topology.Topology")
+        if self.face is not None:  # checked against the structure now, before any work is submitted
+            object.__setattr__(self, "face", resolve_face(self.topology or icosahedron(), self.face))
+        if self.torque is not None and not isinstance(self.torque, (int, float)):
+            object.__setattr__(self, "torque", tuple(float(t) for t in self.torque))
 
     def base_params(self) -> Params:
         return self.base if self.base is not None else preset("optimal")
 
     def warm(self) -> None:
         """Build the cached solver in this process (forked workers inherit it)."""
-        get_solver(self.fidelity, self.bc, self.face)
+        get_solver(self.fidelity, self.bc, self.face, topology=self.topology)
 
     def __call__(self, params: Params) -> dict:
-        return formfind(params, self.torque, fidelity=self.fidelity, bc=self.bc, face=self.face).summary()
+        return formfind(params, self.torque, fidelity=self.fidelity, bc=self.bc, face=self.face,
+                        topology=self.topology).summary()
+
+    def __repr__(self) -> str:
+        t = "icosahedron" if self.topology is None else self.topology.name
+        return (f"FormFindSpec(topology={t!r}, fidelity={self.fidelity!r}, bc={self.bc!r}, face={self.face!r}, "
+                f"torque={self.torque!r})")
 
 
 def parse_values(text: str) -> np.ndarray:
@@ -139,38 +157,9 @@ def _evaluate_point(fn, params: Params) -> dict:
     return rec
 
 
-class _Progress:
-    def __init__(self, total: int, label: str, enabled: bool, stream=None):
-        self.total, self.label, self.enabled = total, label, enabled
-        self.stream = stream or sys.stderr
-        self.t0 = time.perf_counter()
-        self.done = 0
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self._last_pct = -1
-
-    def update(self, n_errors: int = 0):
-        self.done += 1
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        eta = el / self.done * (self.total - self.done)
-        width = 30
-        fill = int(width * self.done / self.total)
-        line = (f"{self.label} [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} points, "
-                f"{el:.1f} s elapsed, ETA {eta:.1f} s" + (f", {n_errors} errors" if n_errors else ""))
-        pct = int(10 * self.done / self.total)
-        if self.tty:
-            self.stream.write("\r" + line + ("\n" if self.done == self.total else ""))
-            self.stream.flush()
-        elif pct != self._last_pct or self.done == self.total:
-            self._last_pct = pct
-            self.stream.write(line + "\n")
-            self.stream.flush()
-
-
-def _atomic_write(path: Path, write: Callable[[Any], None], binary: bool = False) -> None:
+def _atomic_write(path: Path, write: Callable[[Any], None]) -> None:
     with atomic_path(path) as tmp:
-        with open(tmp, "wb" if binary else "w", **({} if binary else {"newline": ""})) as fh:
+        with open(tmp, "w", newline="") as fh:
             write(fh)
 
 
@@ -244,51 +233,11 @@ class SweepResult:
         return Path(path)
 
     def plot(self, path, metrics: Sequence[str] | None = None, title: str | None = None) -> Path:
-        """PNG of ``metrics`` against the (first) swept parameter; one curve per value of the second.
-        Points whose status is not 'converged' are drawn as hollow markers."""
-        import matplotlib
+        """PNG of ``metrics`` against the (first) swept parameter (:func:`el_tensegrity.plotting.plot_sweep`)."""
+        # Deferred, call-time use of the plotting layer: importing this module never imports matplotlib.
+        import el_tensegrity.plotting as plotting
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        keys = self.keys()
-        metrics = [k for k in (metrics or DEFAULT_METRICS) if k in keys] or \
-            [k for k in keys if k not in self.names and k not in ("error", "wall_time_s", "worker_pid")
-             and np.any(np.isfinite(self.column(k)))][:6]
-        n = max(len(metrics), 1)
-        ncol = min(n, 2 if n <= 4 else 3)
-        nrow = math.ceil(n / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(5.0 * ncol, 3.4 * nrow), squeeze=False)
-        x0 = self.values[0]
-        try:
-            x = np.asarray(x0, float)
-        except (TypeError, ValueError):
-            x = np.arange(len(x0), dtype=float)
-        ok = np.array([s == "converged" for s in self.statuses()]).reshape(self.shape)
-        for ax, key in zip(axes.flat, metrics):
-            Y = self.table(key)
-            if Y.ndim == 1:
-                Y, OK, labels = Y[:, None], ok[:, None], [None]
-            else:
-                OK, labels = ok, [f"{self.names[1]} = {v:g}" for v in self.values[1]]
-            for j in range(Y.shape[1]):
-                line, = ax.plot(x, Y[:, j], "-", label=labels[j])
-                ax.plot(x[OK[:, j]], Y[OK[:, j], j], "o", color=line.get_color(), ms=3.5)
-                ax.plot(x[~OK[:, j]], Y[~OK[:, j], j], "o", mfc="none", color=line.get_color(), ms=5)
-            ax.set_xlabel(self.names[0])
-            ax.set_ylabel(key)
-            ax.grid(True, alpha=0.3)
-            if labels[0] is not None and len(labels) <= 8:
-                ax.legend(fontsize=7)
-        for ax in list(axes.flat)[len(metrics):]:
-            ax.axis("off")
-        fig.suptitle(title or f"sweep over {' × '.join(self.names)} (hollow: status not 'converged')", fontsize=10)
-        fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        plt.close(fig)
-        _atomic_write(Path(path), lambda fh: fh.write(buf.getvalue()), binary=True)
-        return Path(path)
+        return plotting.plot_sweep(self, path, metrics or DEFAULT_METRICS, title)
 
     def save(self, out_dir, stem: str = "sweep", metrics: Sequence[str] | None = None) -> dict:
         """Write ``<stem>.csv``, ``<stem>.json`` and ``<stem>.png`` into ``out_dir`` (atomically)."""
@@ -331,21 +280,23 @@ def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | Non
         if isinstance(fn, FormFindSpec):
             fn.warm()  # forked workers inherit the built solver
         executor = _default_executor(max_workers)
-    bar = _Progress(len(points), label, progress)
     t0 = time.perf_counter()
     records: list = [None] * len(points)
     n_err = 0
     try:
-        futs = {executor.submit(_evaluate_point, fn, p): i for i, p in enumerate(params)}
-        for fut in cf.as_completed(futs):
-            i = futs[fut]
-            try:
-                rec = fut.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. a worker died
-                rec = {"error": f"{type(exc).__name__}: {exc}"}
-            records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
-            n_err += bool(rec.get("error"))
-            bar.update(n_err)
+        with progress_bar(len(points), label, enabled=progress, unit="points") as bar:
+            futs = {executor.submit(_evaluate_point, fn, p): i for i, p in enumerate(params)}
+            for fut in cf.as_completed(futs):
+                i = futs[fut]
+                try:
+                    rec = fut.result()
+                except Exception as exc:  # noqa: BLE001 - e.g. a worker died
+                    rec = {"error": f"{type(exc).__name__}: {exc}"}
+                records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
+                if rec.get("error"):
+                    n_err += 1
+                    bar.set_postfix(errors=n_err, refresh=False)
+                bar.update(1)
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
