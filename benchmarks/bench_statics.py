@@ -2,7 +2,9 @@
 
 Targets: ``equilibrium_ms`` ≤ 20 ms (one full solve from the reference configuration, incl. the KKT polish
 and the certificate); ``kappa_sweep_50_s`` ≤ 5 s (50 κ values × relaxed + compressed form finding, default
-2-process pool, wall time including the pool start and the one model build).
+2-process pool, wall time including the pool start and the one model build).  ``formfind_prism_ms``: the
+3-bar prism with jointed legs on its base (relaxed + 20 N·m on every leg), informational; its relaxed
+solve goes through the lumped-start fallback (see docs/statics.md).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from run import median_time
 import el_tensegrity as et
 from el_tensegrity import statics as st
 from el_tensegrity.studies.sweep import FormFindSpec, sweep
+from el_tensegrity.topology import prism
 
 
 def run(quick: bool) -> list[dict]:
@@ -24,7 +27,7 @@ def run(quick: bool) -> list[dict]:
     repeat = 3 if quick else 7
     for fidelity in ("jointed", "lumped"):
         t0 = time.perf_counter()
-        S = st.EquilibriumSolver(st._cached_model(fidelity, "exact", False), st.DEFAULT_FACE, "support")
+        S = st.EquilibriumSolver(st.get_model(None, fidelity), st.DEFAULT_FACE, "support")
         t_build = time.perf_counter() - t0
         pv = S.model.parameters(params)
         relaxed = S.solve(pv)
@@ -42,14 +45,16 @@ def run(quick: bool) -> list[dict]:
             {"name": f"formfind_ms{suffix}", "value": t_ff * 1e3, "unit": "ms", "note": "relaxed + compressed + U, h"},
             {"name": f"solver_build_s{suffix}", "value": t_build, "unit": "s"},
         ]
+    Sp = st.get_solver("jointed", topology=prism(legs=True))
+    st.formfind(params, [20.0] * 3, solver=Sp)  # builds the fallback (lumped) solver once
+    t_p = median_time(lambda: st.formfind(params, [20.0] * 3, solver=Sp), repeat=repeat, number=5 if quick else 10)
+    figs.append({"name": "formfind_prism_ms", "value": t_p * 1e3, "unit": "ms",
+                 "note": "3-bar prism, jointed legs, support on its base, relaxed + 20 N·m per leg"})
     # 50-point κ sweep, default executor (2 processes), fresh solver cache in this process
-    st._cache()["solvers"].clear()
-    st._cache()["models"].clear()
     reps = 1 if quick else 3
     times = []
     for _ in range(reps):
-        st._cache()["solvers"].clear()
-        st._cache()["models"].clear()
+        st.clear_cache()
         t0 = time.perf_counter()
         res = sweep(FormFindSpec(base=params), {"joint_stiffness_Nm_per_rad": np.linspace(20, 80, 50)},
                     progress=False)

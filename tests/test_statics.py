@@ -1,4 +1,4 @@
-"""Form finding (statics.py): analytic cases, equilibrium residuals, certificate, energy = motor work."""
+"""Form finding on the icosahedron (el_tensegrity.statics): analytic cases, equilibrium residuals, certificate, energy = motor work."""
 
 from __future__ import annotations
 
@@ -12,32 +12,9 @@ from scipy.optimize import brentq
 import el_tensegrity as et
 from el_tensegrity import statics as st
 from el_tensegrity.topology import icosahedron
+from statics_checks import boundary_rows, stationarity_residual
 
 FIDELITIES = ("jointed", "lumped")
-
-
-def _stationarity_residual(S, eq, pv):
-    """Independent check of the KKT condition with the model's own Functions: the part of ∇Π = ∇V + τ·∇α
-    outside the row space of the constraint Jacobian (half-bars + boundary condition), max-norm, N."""
-    m = S.model
-    q = eq.q
-    _, dV = m["potential"](q, pv)
-    dV = dV.full().ravel()
-    import casadi as ca
-
-    Ja = ca.Function("Ja", [m.q, m.p], [ca.jacobian(m.alpha, m.q)])(q, pv).full()
-    grad = dV + Ja.T @ eq.torque_Nm
-    rows = []
-    if m.n_constraints:
-        rows.append(m["constraints"](q, np.zeros(m.nq), pv)[2].full())
-    E = np.eye(m.nq)
-    if S.bc == "support":
-        rows += [E[3 * i + 2] for i in S.face]
-    fixb = "xy".index(eq.solver["choice_fixed_b"])
-    rows += [E[3 * S._na], E[3 * S._na + 1], E[3 * S._nb + fixb]]
-    A = np.vstack(rows)
-    mu = np.linalg.lstsq(A.T, grad, rcond=None)[0]
-    return float(np.max(np.abs(grad - A.T @ mu)))
 
 
 # --------------------------------------------------------------------------------------------- analytic
@@ -103,7 +80,7 @@ def test_equilibrium_residual_below_1e_9(fidelity, bc):
     for eq in (relaxed, compressed):
         assert eq.certificate["residual_N"] <= 1e-9
         assert eq.certificate["constraint_m"] <= 1e-12
-        assert _stationarity_residual(S, eq, pv) <= 1e-9
+        assert stationarity_residual(S, eq, pv) <= 1e-9
     assert compressed.joint_angles_deg[0] < relaxed.joint_angles_deg[0] - 30  # the motor closes the joints
 
 
@@ -211,9 +188,7 @@ def test_reduced_hessian_matches_finite_differences_on_the_manifold():
     ev, modes = S.stiffness_modes(eq)
     assert ev[0] == pytest.approx(eq.certificate["min_eigenvalue"], rel=1e-12)
     m = S.model
-    E = np.eye(m.nq)
-    fixb = "xy".index(eq.solver["choice_fixed_b"])
-    bc_rows = np.vstack([E[3 * i + 2] for i in S.face] + [E[3 * S._na], E[3 * S._na + 1], E[3 * S._nb + fixb]])
+    bc_rows = boundary_rows(S, eq)
     bc_vals = bc_rows @ eq.q
 
     def project(q):
@@ -295,3 +270,52 @@ def test_cli_formfind_json(tmp_path, capsys):
     assert len(d["joint_angles_deg"]["relaxed"]) == 6 and len(d["cable_slack"]["compressed"]) == 24
     assert main(["formfind", "--fidelity", "lumped", "--face", "0,1"]) == 2
     assert "--face" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------- failed results
+def test_collapsed_result_reports_no_stored_energy_or_jump_height(tmp_path, capsys):
+    """κ = 10: at 50 N·m the jumping joints reach the lower limit (collapsed); the energies of that state
+    describe no design, so U, W and h are not reported (NaN on the result, None in the summary and JSON,
+    'n/a (collapsed)' on the terminal); the state differences stay available in U_terms_J."""
+    from el_tensegrity.cli import main
+    from el_tensegrity.params import save_toml
+
+    P = et.preset("optimal").replace(joint_stiffness_Nm_per_rad=10.0)
+    r = st.formfind(P, fidelity="lumped")
+    assert r.status == "collapsed" and not r.valid
+    assert math.isnan(r.U_J) and math.isnan(r.h_estimate_m) and math.isnan(r.motor_work_J)
+    s = r.summary()
+    assert s["valid"] is False and s["U_J"] is None and s["h_estimate_m"] is None and s["motor_work_J"] is None
+    assert r.U_terms_J["torsion"] > 0 and s["dE_torsion_J"] == r.U_terms_J["torsion"]
+    d = r.to_dict()
+    assert d["valid"] is False and d["U_J"] is None and d["h_estimate_m"] is None
+    # a valid result keeps its figures, and they are the stored-energy formula's
+    ok = st.formfind(et.preset("optimal"), fidelity="lumped")
+    assert ok.valid and ok.summary()["valid"] and ok.summary()["U_J"] == ok.U_J > 0
+    assert ok.U_J == pytest.approx(ok.U_terms_J["torsion"] + ok.U_terms_J["cable"], rel=1e-12)
+    # the CLI says so, and exits 1 (the physics said no)
+    path = tmp_path / "k10.toml"
+    save_toml(P, path)
+    capsys.readouterr()
+    assert main(["formfind", "--params", str(path), "--fidelity", "lumped"]) == 1
+    out = capsys.readouterr().out
+    assert "U = n/a (collapsed)" in out and "h = U sin(theta) / (m g) = n/a (collapsed)" in out
+    assert "overall status: collapsed" in out
+
+
+def test_relaxed_only_result_of_a_collapsed_structure_is_invalid_too():
+    r = st.formfind(et.preset("optimal").replace(joint_stiffness_Nm_per_rad=3.0), 0.0, fidelity="lumped")
+    assert r.compressed is None and r.relaxed.status == "collapsed"
+    assert not r.valid and math.isnan(r.U_J) and r.summary()["h_estimate_m"] is None
+
+
+def test_cli_formfind_prints_the_topologys_leg_labels(capsys):
+    from el_tensegrity.cli import main
+
+    assert main(["formfind", "--fidelity", "lumped"]) == 0
+    out = capsys.readouterr().out
+    assert "jumping pair legs 1-7 and 6-12" in out
+    assert out.count("1-7: ") == 2 and "6-12: " in out and "4-10: " in out
+    d = st.formfind(et.preset("optimal"), fidelity="lumped").to_dict()
+    assert d["jumping_leg_labels"] == ["1-7", "6-12"]
+    assert d["leg_labels"] == ["1-7", "2-8", "3-9", "4-10", "5-11", "6-12"]

@@ -155,3 +155,26 @@ def test_report_figures_script_quick_run(tmp_path):
         assert (tmp_path / f"statics_fig{n}.png").read_bytes()[:4] == b"\x89PNG"
     d = json.loads((tmp_path / "statics_ch2.json").read_text())
     assert {"leg_length", "kappa", "cable_stiffness", "kappa_x_k", "delta", "delta_kappa35"} <= set(d)
+
+
+def test_formfind_spec_on_a_user_topology_and_invalid_points():
+    """A sweep over the prism's cable stiffness with a torque on every leg (threads), and κ points of the
+    icosahedron where the compressed state collapses: those records are not valid and carry no U or h."""
+    from el_tensegrity.topology import prism
+
+    spec = FormFindSpec(fidelity="lumped", topology=prism(legs=True), torque=(20.0, 20.0, 20.0))
+    assert spec.face is None and "prism-3bar" in repr(spec)
+    with cf.ThreadPoolExecutor(max_workers=2) as ex:
+        r = sweep(spec, {"cable_stiffness_N_per_m": [1500.0, 2500.0]}, executor=ex, progress=False)
+        k = sweep(SPEC, {"joint_stiffness_Nm_per_rad": [10.0, 50.0]}, executor=ex, progress=False)
+    assert r.statuses() == ["converged", "converged"] and np.all(r.column("U_J") > 0)
+    direct = et.statics.formfind(et.preset("optimal").replace(cable_stiffness_N_per_m=2500.0), [20.0] * 3,
+                                 topology=prism(legs=True), fidelity="lumped")
+    assert r.column("U_J")[1] == pytest.approx(direct.U_J, rel=1e-12)
+    assert k.statuses() == ["collapsed", "converged"]
+    assert [rec["valid"] for rec in k.records] == [False, True]
+    assert np.isnan(k.column("h_estimate_m")[0]) and k.column("h_estimate_m")[1] > 0
+    with pytest.raises(et.statics.StaticsError, match=r"face = \(0, 1, 7\)"):
+        FormFindSpec(face=(0, 1, 7))  # checked against the structure before any work
+    with pytest.raises(et.statics.StaticsError, match="bc = 'floor' is not allowed"):
+        FormFindSpec(bc="floor")

@@ -1,5 +1,6 @@
 """Topology: the icosahedron's geometry, connectivity matrices, faces, and validation of user input."""
 
+import dataclasses
 from itertools import combinations
 
 import numpy as np
@@ -136,3 +137,42 @@ def test_bad_pairs_and_labels():
         Topology(nodes=GOOD, legs=((0, 1), (2, 3)), pairs=((0, 7),))
     with pytest.raises(TopologyError, match="node_labels"):
         Topology(nodes=GOOD, legs=((0, 1), (2, 3)), node_labels=("a",))
+
+
+def test_leg_labels_are_the_reports_leg_names(ico):
+    assert ico.leg_labels == ("1-7", "2-8", "3-9", "4-10", "5-11", "6-12")
+    assert ico.short_node_labels[:3] == ("1", "2", "3") and ico.node_labels[0] == "n01"
+    assert prism(legs=True).leg_labels == ("1-4", "2-5", "3-6")
+    t = Topology(nodes=GOOD, legs=((0, 1), (2, 3)), node_labels=("A", "B", "C", "D"))
+    assert t.leg_labels == ("A-B", "C-D")
+    t = Topology(nodes=GOOD, legs=((0, 1), (2, 3)), leg_labels=("front", "back"))
+    assert t.leg_labels == ("front", "back")
+    with pytest.raises(TopologyError, match="leg_labels has 1 entries, expected 2"):
+        Topology(nodes=GOOD, legs=((0, 1), (2, 3)), leg_labels=("x",))
+
+
+def test_default_rest_face(ico):
+    from el_tensegrity.topology import DEFAULT_FACE
+
+    assert ico.default_face == DEFAULT_FACE == (0, 2, 5)
+    assert prism().default_face == prism(legs=True).default_face == (0, 1, 2)
+    # without a rest_face: the first open face with a jumping pair (icosahedron), the first closed face
+    # (the prism, whose legs have no parallel partner)
+    auto = dataclasses.replace(ico, rest_face=None).default_face
+    assert auto in {tuple(sorted(f)) for f in ico.open_faces()} and ico.jumping_pair(auto) is not None
+    assert dataclasses.replace(prism(), rest_face=None).default_face in \
+        {tuple(sorted(f)) for f in prism().closed_faces()}
+    assert Topology(nodes=GOOD, legs=((0, 1), (2, 3))).default_face is None  # coplanar: no hull
+    with pytest.raises(TopologyError, match=r"rest_face = \(0, 1, 7\) is not allowed: must be a face"):
+        Topology(nodes=ico.nodes, legs=ico.legs, cables=ico.cables, rest_face=(0, 1, 7))
+    with pytest.raises(TopologyError, match="rest_face = "):
+        Topology(nodes=ico.nodes, legs=ico.legs, cables=ico.cables, rest_face=(0, 0, 2))
+
+
+def test_content_key_ignores_labels_and_sees_members(ico):
+    same = Topology(nodes=ico.nodes.copy(), legs=ico.legs, cables=ico.cables, name="other",
+                    node_labels=tuple(f"x{i}" for i in range(12)))
+    assert same.key_string() == ico.key_string()
+    fewer = Topology(nodes=ico.nodes, legs=ico.legs, cables=ico.cables[1:])
+    assert fewer.key_string() != ico.key_string()
+    assert prism(legs=True).key_string() != prism().key_string()
