@@ -3,8 +3,8 @@
 Targets: ``equilibrium_ms`` ≤ 20 ms (one full solve from the reference configuration, incl. the KKT polish
 and the certificate); ``kappa_sweep_50_s`` ≤ 5 s (50 κ values × relaxed + compressed form finding, default
 2-process pool, wall time including the pool start and the one model build).  ``formfind_prism_ms``: the
-3-bar prism with jointed legs on its base (relaxed + 20 N·m on every leg), informational; its relaxed
-solve goes through the lumped-start fallback (see docs/statics.md).
+3-bar prism with jointed legs on its base (relaxed + 20 N·m on every leg), informational: form finding on
+a user topology through the same solver and cache.
 """
 
 from __future__ import annotations

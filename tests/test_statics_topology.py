@@ -20,8 +20,8 @@ TORQUE = [20.0, 20.0, 20.0]  # N·m on each of the three legs
 
 
 def _twist_deg(eq) -> np.ndarray:
-    """Angle (deg) about the vertical axis from base node k to top node k + 3 (the diagonal's span), each
-    measured about its own triangle's centroid."""
+    """Angle (deg, in [0, 360)) about the vertical axis from base node k to top node k + 3 (the diagonal's
+    span), each measured about its own triangle's centroid."""
     X = eq.nodes[:6]
     cb, ct = X[:3].mean(axis=0), X[3:6].mean(axis=0)
     ang = lambda v: math.degrees(math.atan2(v[1], v[0]))  # noqa: E731
@@ -79,13 +79,16 @@ def test_prism_with_legs_on_its_base_is_certified_symmetric_and_carries_its_weig
 @pytest.mark.parametrize("legs, fidelity", [(False, "jointed"), (True, "lumped"), (True, "jointed")])
 @pytest.mark.parametrize("k", [800.0, 2500.0])
 def test_prism_in_zero_gravity_has_the_analytic_twist_and_force_densities(legs, fidelity, k):
-    """The prestressed 3-prism (no gravity, any member stiffness): the diagonals span 150° about the axis
-    and the force densities t/l of the vertical and the triangle cables are in the ratio √3 (the classic
-    self-stress of the 3-prism, e.g. Tibert & Pellegrino 2003)."""
+    """The prestressed 3-prism without gravity, for any member stiffness: with base nodes b_k at angles
+    120°·k, top nodes t_k at 120°·k + α and force densities q_h (triangle cables), q_v (vertical cable
+    b_k–t_{k+1}), q_s (diagonal b_k–t_k, compressed), the equilibrium of b_0 reads
+    −3 q_h b_0 + q_v (t_1 − b_0) − q_s (t_0 − b_0) = 0: vertically q_s = q_v, horizontally
+    t_1 − t_0 ∥ b_0 ⇒ cos(60° + α) = 0 ⇒ α = −150° (this connectivity), and |t_1 − t_0| = √3 r ⇒
+    q_v / q_h = √3 (the classic self-stress of the 3-prism)."""
     P = et.preset("optimal").replace(gravity_m_s2=0.0, cable_stiffness_N_per_m=k)
     eq = st.solve_equilibrium(P, topology=prism(legs=legs), fidelity=fidelity)
     assert eq.certified, (eq.flags, eq.message)
-    np.testing.assert_allclose(_twist_deg(eq), 150.0, atol=1e-8)
+    np.testing.assert_allclose(_twist_deg(eq), 210.0, atol=1e-8)
     qd = eq.cable_tensions_N / eq.cable_lengths_m
     np.testing.assert_allclose(qd[6:9] / qd[0:3], math.sqrt(3), rtol=1e-9)
     np.testing.assert_allclose(qd[3:6], qd[0:3], rtol=1e-9)  # top triangle = bottom triangle
@@ -112,12 +115,12 @@ def test_prism_energy_stored_equals_motor_work_along_the_quasi_static_path():
 
 
 def test_jointed_solve_far_from_equilibrium_uses_the_lumped_start_and_finds_the_same_equilibrium():
-    """The same prism (same members, same parameters) with its reference nodes at the opposite twist
-    (−150°: the vertical cables span 90°, far from the equilibrium) cannot be solved by IPOPT from that
+    """The same prism (same members, same parameters) with its reference nodes at the mirror twist
+    (+150°: the vertical cables span 270°, far from the equilibrium) cannot be solved by IPOPT from that
     reference with jointed legs; the solver falls back to the lumped model's equilibrium as the start and
-    reaches the equilibrium found directly from the +150° reference: the same shape, tensions and U."""
+    reaches the equilibrium found directly from the −150° reference: the same shape, tensions and U."""
     P = et.preset("optimal")
-    far = st.formfind(P, TORQUE, topology=prism(legs=True, twist_deg=-150.0), fidelity="jointed")
+    far = st.formfind(P, TORQUE, topology=prism(legs=True, twist_deg=150.0), fidelity="jointed")
     ref = st.formfind(P, TORQUE, topology=prism(legs=True), fidelity="jointed")
     assert far.relaxed.solver["attempts"][0][1] != "Solve_Succeeded"
     assert far.relaxed.solver["fallback"] == "start from the lumped model's equilibrium"

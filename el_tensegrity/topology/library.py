@@ -49,17 +49,19 @@ def icosahedron(end_distance: float = 1.0) -> Topology:
     return Topology(nodes=X, legs=legs, cables=cables, name="icosahedron-6leg-24cable", rest_face=DEFAULT_FACE)
 
 
-def prism(radius: float = 0.1, height: float = 0.2, twist_deg: float = 150.0, legs: bool = False) -> Topology:
-    """The 3-bar tensegrity prism: two triangles of cables, the top one twisted by ``twist_deg`` against the
-    bottom one, 3 diagonals and 3 vertical cables.
+def prism(radius: float = 0.1, height: float = 0.2, twist_deg: float = -150.0, legs: bool = False) -> Topology:
+    """The 3-bar tensegrity prism: two triangles of cables, the top one turned by ``twist_deg`` about the
+    vertical axis against the bottom one (positive counter-clockwise seen from above), 3 diagonals and 3
+    vertical cables.
 
     Nodes 0–2 form the base triangle (z = 0), nodes 3–5 the top one; diagonal ``k`` joins nodes ``k`` and
     ``k + 3`` (labels ``"1-4"``, ``"2-5"``, ``"3-6"``) and spans ``twist_deg`` about the axis; the vertical
-    cable of base node ``k`` goes to the top node ``k − 1`` (mod 3), which spans ``twist_deg − 120°``.  With
-    the default 150° this is the prism's prestressable configuration (the classic self-stress condition of
-    the 3-prism: diagonal 150°, vertical cable 30°), so the reference geometry is the equilibrium's
-    shape.  With ``legs=True`` the diagonals are jointed legs instead of rigid bars.  The rest face is the
-    base, ``(0, 1, 2)``.
+    cable of base node ``k`` goes to top node ``k + 1`` (mod 3) and spans ``twist_deg + 120°``.  The default
+    −150° is the prism's prestressable configuration for this connectivity (the classic self-stress
+    condition of the 3-prism: diagonal ∓150°, vertical cable ∓30°), so the reference geometry has the
+    equilibrium's shape; +150° is its mirror image, which these cables cannot hold in equilibrium.  With
+    ``legs=True`` the diagonals are jointed legs instead of rigid bars.  The rest face is the base,
+    ``(0, 1, 2)``.
     """
     th = np.deg2rad(np.arange(3) * 120.0)
     tw = np.deg2rad(twist_deg)
@@ -67,8 +69,7 @@ def prism(radius: float = 0.1, height: float = 0.2, twist_deg: float = 150.0, le
     top = np.c_[radius * np.cos(th + tw), radius * np.sin(th + tw), np.full(3, height)]
     X = np.vstack([bottom, top])
     diag = tuple((k, 3 + k) for k in range(3))
-    vertical = tuple((k, 3 + (k - 1) % 3) for k in range(3))
-    cables = ((0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3)) + vertical
+    cables = ((0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3), (0, 4), (1, 5), (2, 3))
     kw = {"legs": diag} if legs else {"bars": diag}
     return Topology(nodes=X, cables=cables, name="prism-3bar", rest_face=(0, 1, 2), **kw)
 
