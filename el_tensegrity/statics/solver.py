@@ -364,12 +364,16 @@ class EquilibriumSolver:
                                                                       np.r_[point.p, point.torque_Nm]))
         return H, J
 
-    def certify(self, point: KKTPoint) -> dict:
+    def certify(self, point: KKTPoint, *, _taut=None) -> dict:
         """The certificate of ``point`` (:func:`~.certificate.certify`): prestress, reduced-Hessian
         eigenvalues, residuals."""
         m = self.model
-        taut = m["cables"](point.q, np.zeros(m.nq), point.p)[2].full().ravel() if point.finite \
-            else np.zeros(m.topology.n_cables)
+        if _taut is not None:
+            taut = _taut
+        elif point.finite:
+            taut = m["cables"](point.q, np.zeros(m.nq), point.p)[2].full().ravel()
+        else:
+            taut = np.zeros(m.topology.n_cables)
         H, J = self.hessian_and_jacobian(point) if point.finite else (None, None)
         return certify(H, J, taut, residual_N=point.polish["residual_N"], constraint_m=point.polish["constraint_m"],
                        constraint_names=self._kkt[point.choice]["names"])
@@ -445,8 +449,9 @@ class EquilibriumSolver:
         """The :class:`~.results.Equilibrium` at ``point``: measured quantities, the certificate (computed
         if not given) and the status (:func:`~.status.classify`)."""
         m = self.model
-        cert = self.certify(point) if certificate is None else certificate
         mm = self._measure(point)
+        cert = self.certify(point, _taut=mm["taut"] if point.finite else None) if certificate is None \
+            else certificate
         status, flags, message = classify(self.status_inputs(point, cert, _measures=mm))
         t = m.topology
         return Equilibrium(

@@ -225,7 +225,7 @@ class Topology:
         return tuple(pairs)
 
     # ------------------------------------------------------------------ labels and content
-    @property
+    @cached_property
     def short_node_labels(self) -> tuple[str, ...]:
         """Node labels as shown to users: a default label ``"nNN"`` as its number ``"NN"`` (the report's node
         number), any other label unchanged."""
