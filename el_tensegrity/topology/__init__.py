@@ -1,7 +1,7 @@
 """Layer 1 — topology: which nodes, legs, bars and cables a tensegrity has, and its faces.
 
 Owns :class:`Topology` (validated structure, connectivity matrices of report eq 5.1, parallel pairs,
-open/closed faces, leg labels), the library of structures (the robot's icosahedron, the 3-bar prism, one
+open/closed faces, leg labels, the default rest face, a content key), the library of structures (the robot's icosahedron, the 3-bar prism, one
 leg, one bar) and node-position geometry (resting on a face, the jumping angle of eq 2.13–2.14).
 
 May import: NumPy only.  Imported by every other layer.  Conventions (0-based indices, the report's
