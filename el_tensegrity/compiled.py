@@ -4,5 +4,5 @@ from ._deprecated import moved
 
 moved(__name__)
 
-from .codegen.cache import *  # noqa: E402,F401,F403
-from .codegen.cache import __all__  # noqa: E402,F401
+from .codegen import *  # noqa: E402,F401,F403
+from .codegen import __all__  # noqa: E402,F401

@@ -1,4 +1,6 @@
-"""Compiled model functions and their content-hash cache (el_tensegrity.codegen).
+"""Compiled model functions and their content-hash cache (el_tensegrity.codegen): agreement with the
+interpreted Functions, the key, hits, corruption, concurrency.  The failure modes (read-only caches, crashing
+libraries, killed builds) are in test_codegen_failures.py.
 
 Every test uses its own cache directory (EL_TENSEGRITY_CACHE monkeypatched or ``cache=`` given), so no
 test reads or pollutes the user cache.  The real compiles use the 3-bar prism (bars), which compiles in
@@ -10,6 +12,10 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -17,7 +23,10 @@ import numpy as np
 import pytest
 
 import el_tensegrity as et
+import el_tensegrity.codegen as CG
+from el_tensegrity.codegen import build as B
 from el_tensegrity.codegen import cache as C
+from el_tensegrity.codegen import key as K
 
 NAMES = ["ode", "dynamics", "energy"]
 TOL = 1e-10
@@ -53,13 +62,13 @@ def _perturbed_params(model, seed):
 
 def _count_compiles(monkeypatch):
     calls = []
-    real = C._run_compiler
+    real = B._run_compiler
 
     def counting(cmd, cwd):
         calls.append(cmd)
         return real(cmd, cwd)
 
-    monkeypatch.setattr(C, "_run_compiler", counting)
+    monkeypatch.setattr(B, "_run_compiler", counting)
     return calls
 
 
@@ -67,7 +76,7 @@ def _forbid_compiler(monkeypatch):
     def boom(cmd, cwd):
         raise AssertionError(f"compiler called on what should be a cache hit: {cmd}")
 
-    monkeypatch.setattr(C, "_run_compiler", boom)
+    monkeypatch.setattr(B, "_run_compiler", boom)
 
 
 @pytest.fixture(scope="module")
@@ -83,27 +92,27 @@ def prism_cache(tmp_path_factory):
 @pytest.fixture(scope="module")
 def prism_compiled(prism_model, prism_cache):
     """One real compile (ode with jac/fwd/adj, dynamics, energy) shared by the agreement tests."""
-    return C.model_functions(prism_model, "compiled", names=NAMES, cache=prism_cache, progress=False)
+    return CG.model_functions(prism_model, "compiled", names=NAMES, cache=prism_cache, progress=False)
 
 
 # ------------------------------------------------------------------------------------------ cache_dir
 def test_cache_dir_environment(monkeypatch, tmp_path):
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path / "mine"))
-    assert C.cache_dir() == tmp_path / "mine"
+    assert CG.cache_dir() == tmp_path / "mine"
     monkeypatch.delenv("EL_TENSEGRITY_CACHE")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert C.cache_dir() == tmp_path / "xdg" / "el_tensegrity"
+    assert CG.cache_dir() == tmp_path / "xdg" / "el_tensegrity"
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
-    assert C.cache_dir() == tmp_path / "home" / ".cache" / "el_tensegrity"
+    assert CG.cache_dir() == tmp_path / "home" / ".cache" / "el_tensegrity"
 
 
 # ------------------------------------------------------------------------------------------ input checks
 def test_interpreted_mode_returns_the_model_functions(prism_model):
-    fns = C.model_functions(prism_model, "interpreted")
+    fns = CG.model_functions(prism_model, "interpreted")
     assert set(fns) == set(prism_model.functions)
     assert all(fns[n] is prism_model.functions[n] for n in fns)
-    sub = C.model_functions(prism_model, "interpreted", names=["ode"])
+    sub = CG.model_functions(prism_model, "interpreted", names=["ode"])
     assert list(sub) == ["ode"] and sub["ode"] is prism_model["ode"]
 
 
@@ -119,7 +128,7 @@ def test_interpreted_mode_returns_the_model_functions(prism_model):
 def test_bad_arguments_are_refused_with_a_clear_message(prism_model, tmp_path, kw, words):
     kw.setdefault("cache", tmp_path)
     with pytest.raises(ValueError) as info:
-        C.model_functions(prism_model, **kw)
+        CG.model_functions(prism_model, **kw)
     for w in words:
         assert w in str(info.value)
     assert not (tmp_path / C._LAYOUT).exists() or not any((tmp_path / C._LAYOUT).iterdir())
@@ -127,13 +136,13 @@ def test_bad_arguments_are_refused_with_a_clear_message(prism_model, tmp_path, k
 
 def test_bad_cache_argument(prism_model):
     with pytest.raises(TypeError, match="cache"):
-        C.model_functions(prism_model, names=["energy"], cache=3)
+        CG.model_functions(prism_model, names=["energy"], cache=3)
 
 
 def test_missing_compiler_is_reported(prism_model, tmp_path, monkeypatch):
     monkeypatch.setenv("CC", "no-such-compiler-el-tensegrity")
-    with pytest.raises(C.CacheError, match="no-such-compiler-el-tensegrity"):
-        C.model_functions(prism_model, names=["energy"], cache=tmp_path, progress=False)
+    with pytest.raises(CG.CacheError, match="no-such-compiler-el-tensegrity"):
+        CG.model_functions(prism_model, names=["energy"], cache=tmp_path, progress=False)
 
 
 # ------------------------------------------------------------------------------------------ agreement
@@ -150,11 +159,11 @@ def test_compiled_functions_have_the_same_signature(prism_model, prism_compiled)
 
 
 def test_compiled_interpreted_and_deserialized_agree(prism_model, prism_compiled, tmp_path):
-    interp = C.model_functions(prism_model, "interpreted", names=NAMES)
-    saved = C.save_functions(interp, tmp_path / "fns")
+    interp = CG.model_functions(prism_model, "interpreted", names=NAMES)
+    saved = CG.save_functions(interp, tmp_path / "fns")
     assert sorted(p.name for p in saved) == sorted(f"{n}.casadi" for n in NAMES)
     assert not list((tmp_path / "fns").glob(".*.tmp"))  # no temp files left behind
-    loaded = C.load_functions(tmp_path / "fns")
+    loaded = CG.load_functions(tmp_path / "fns")
     assert sorted(loaded) == sorted(NAMES)
     pv = _perturbed_params(prism_model, 1)
     variants = {"compiled": prism_compiled, "deserialized": loaded}
@@ -261,7 +270,7 @@ def test_without_steering_casadi_would_build_the_newton_matrix_from_fwd1(prism_m
     """Guards the reason for the ad_weight option: the same library loaded plainly makes IDAS's jacF call
     fwd1_ode per direction.  If a CasADi upgrade changes this, revisit _external_options."""
     m = prism_model
-    entry = C.cache_entry(m, NAMES, cache=prism_cache)
+    entry = CG.cache_entry(m, NAMES, cache=prism_cache)
     plain = ca.external("ode", str(Path(entry["path"]) / entry["library"]))
     X = ca.MX.sym("x", m.nx)
     P = ca.MX.sym("p", m.layout.size + m.nu)
@@ -275,7 +284,7 @@ def test_without_steering_casadi_would_build_the_newton_matrix_from_fwd1(prism_m
 # ------------------------------------------------------------------------------------------ cache
 def test_second_build_is_a_cache_hit(prism_model, prism_cache, prism_compiled, monkeypatch):
     _forbid_compiler(monkeypatch)
-    again = C.model_functions(et.build_model(et.prism(), "jointed"), names=NAMES, cache=prism_cache,
+    again = CG.model_functions(et.build_model(et.prism(), "jointed"), names=NAMES, cache=prism_cache,
                               progress=False)
     pv = _perturbed_params(prism_model, 9)
     q, v, u = next(_states(prism_model, pv, 1, seed=10))
@@ -283,19 +292,19 @@ def test_second_build_is_a_cache_hit(prism_model, prism_cache, prism_compiled, m
     entries = [p for p in (prism_cache / C._LAYOUT).iterdir()]
     assert len(entries) == 1 and not entries[0].name.startswith(("tmp-", "trash-"))
     man = json.loads((entries[0] / "manifest.json").read_text())
-    assert man["key"] == C.cache_key(prism_model, NAMES)
+    assert man["key"] == CG.cache_key(prism_model, NAMES)
     assert entries[0].name == man["key"][:32]
 
 
 def test_parameter_change_does_not_rebuild(prism_model, prism_cache, prism_compiled, monkeypatch):
     _forbid_compiler(monkeypatch)
-    key = C.cache_key(prism_model, NAMES)
+    key = CG.cache_key(prism_model, NAMES)
     for seed in (11, 12):
         pv = _perturbed_params(prism_model, seed)
-        fns = C.model_functions(prism_model, names=NAMES, cache=prism_cache, progress=False)
+        fns = CG.model_functions(prism_model, names=NAMES, cache=prism_cache, progress=False)
         q, v, u = next(_states(prism_model, pv, 1, seed=seed))
         _close(fns["ode"](np.r_[q, v], u, pv).full(), prism_model["ode"](np.r_[q, v], u, pv).full())
-    assert C.cache_key(prism_model, NAMES) == key
+    assert CG.cache_key(prism_model, NAMES) == key
 
 
 def test_different_models_get_different_keys():
@@ -307,19 +316,19 @@ def test_different_models_get_different_keys():
         "jointed smooth": et.build_model(ico, "jointed", cable_law="smooth"),
         "prism": et.build_model(et.prism(), "jointed"),
     }
-    keys = {label: C.cache_key(m, ["ode"]) for label, m in models.items()}
+    keys = {label: CG.cache_key(m, ["ode"]) for label, m in models.items()}
     assert len(set(keys.values())) == len(keys), keys
     # the key is a content hash: rebuilding the same model gives the same key ...
-    assert C.cache_key(et.build_model(ico, "jointed"), ["ode"]) == keys["jointed"]
+    assert CG.cache_key(et.build_model(ico, "jointed"), ["ode"]) == keys["jointed"]
     # ... and the function set, derivatives and flags are part of it
     m = models["jointed"]
-    assert C.cache_key(m, ["ode", "energy"]) != keys["jointed"]
-    assert C.cache_key(m, ["ode"], derivatives={}) != keys["jointed"]
-    assert C.cache_key(m, ["ode"], flags=("-O2",)) != keys["jointed"]
+    assert CG.cache_key(m, ["ode", "energy"]) != keys["jointed"]
+    assert CG.cache_key(m, ["ode"], derivatives={}) != keys["jointed"]
+    assert CG.cache_key(m, ["ode"], flags=("-O2",)) != keys["jointed"]
 
 
 def _entry(cache: Path) -> Path:
-    (entry,) = [p for p in (cache / C._LAYOUT).iterdir() if not p.name.startswith(("tmp-", "trash-"))]
+    (entry,) = [p for p in (cache / C._LAYOUT).iterdir() if len(p.name) == 32]
     return entry
 
 
@@ -361,28 +370,28 @@ def _delete_library(entry: Path):
 def test_corrupt_cache_entry_is_detected_and_rebuilt(prism_model, tmp_path, monkeypatch, damage):
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
     names = ["energy"]
-    C.model_functions(prism_model, names=names, derivatives={}, progress=False)
+    CG.model_functions(prism_model, names=names, derivatives={}, progress=False)
     entry = _entry(tmp_path)
     damage(entry)
     calls = _count_compiles(monkeypatch)
-    rebuilds = C.STATS["rebuilds"]
-    fns = C.model_functions(prism_model, names=names, derivatives={}, progress=False)
+    rebuilds = CG.STATS["rebuilds"]
+    fns = CG.model_functions(prism_model, names=names, derivatives={}, progress=False)
     assert calls, "the damaged entry was not rebuilt"
-    assert C.STATS["rebuilds"] == rebuilds + 1
+    assert CG.STATS["rebuilds"] == rebuilds + 1
     pv = _perturbed_params(prism_model, 13)
     for q, v, _ in _states(prism_model, pv, 2, seed=14):
         for g, w in zip(fns["energy"](q, v, pv), prism_model["energy"](q, v, pv)):
             _close(g.full(), w.full())
     # the repaired entry is trusted again: the next call is a hit
     _forbid_compiler(monkeypatch)
-    C.model_functions(prism_model, names=names, derivatives={}, progress=False)
+    CG.model_functions(prism_model, names=names, derivatives={}, progress=False)
     assert [p.name for p in (tmp_path / C._LAYOUT).iterdir()] == [_entry(tmp_path).name]
 
 
 def test_library_that_computes_something_else_is_rejected(prism_model, tmp_path, monkeypatch):
     """A library whose SHA-256 matches its manifest but whose numbers are wrong fails the probe check."""
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
-    C.model_functions(prism_model, names=["energy"], derivatives={}, progress=False)
+    CG.model_functions(prism_model, names=["energy"], derivatives={}, progress=False)
     entry = _entry(tmp_path)
     man = json.loads((entry / "manifest.json").read_text())
     # the same function names and signature from a different robot (the prism's bars paired with other
@@ -393,16 +402,16 @@ def test_library_that_computes_something_else_is_rejected(prism_model, tmp_path,
     other = et.build_model(swapped, "jointed")
     assert other["energy"].name_in() == prism_model["energy"].name_in()
     wrong_cache = tmp_path / "other"
-    C.model_functions(other, names=["energy"], derivatives={}, cache=wrong_cache, progress=False)
+    CG.model_functions(other, names=["energy"], derivatives={}, cache=wrong_cache, progress=False)
     wrong_entry = _entry(wrong_cache)
     wman = json.loads((wrong_entry / "manifest.json").read_text())
     new_lib = entry / ("x" + man["library"])
     new_lib.write_bytes((wrong_entry / wman["library"]).read_bytes())
     man["library"] = new_lib.name
-    man["library_sha256"] = C._sha256_file(new_lib)
+    man["library_sha256"] = K.sha256_file(new_lib)
     (entry / "manifest.json").write_text(json.dumps(man))
     calls = _count_compiles(monkeypatch)
-    fns = C.model_functions(prism_model, names=["energy"], derivatives={}, progress=False)
+    fns = CG.model_functions(prism_model, names=["energy"], derivatives={}, progress=False)
     assert calls, "a library with wrong numbers was accepted"
     pv = prism_model.parameters(et.preset("optimal"))
     q, v, _ = next(_states(prism_model, pv, 1, seed=15))
@@ -410,25 +419,28 @@ def test_library_that_computes_something_else_is_rejected(prism_model, tmp_path,
         _close(g.full(), w.full())
 
 
-def _worker(cache, queue):
+def _worker(cache, queue, barrier):
     import el_tensegrity as et_
-    from el_tensegrity.codegen import cache as C_
+    import el_tensegrity.codegen as CG_
 
     m = et_.build_model(et_.prism(), "jointed")
     try:
-        fns = C_.model_functions(m, names=["energy", "com"], derivatives={}, cache=cache, progress=False)
+        barrier.wait(timeout=120)  # both processes ask for the library at the same moment
+        fns = CG_.model_functions(m, names=["energy", "com"], derivatives={}, cache=cache, progress=False)
         pv = m.parameters(et_.preset("optimal"))
         q = m.reference_configuration(pv)
         v = np.linspace(-1, 1, m.nq)
-        queue.put(("ok", [np.asarray(r.full()).tolist() for r in fns["energy"](q, v, pv)], dict(C_.STATS)))
+        queue.put(("ok", [np.asarray(r.full()).tolist() for r in fns["energy"](q, v, pv)], dict(CG_.STATS)))
     except BaseException as exc:  # report instead of dying silently
         queue.put(("error", repr(exc), None))
 
 
-def test_two_processes_building_at_once_both_succeed(prism_model, tmp_path):
+def test_two_processes_building_at_once_compile_once(prism_model, tmp_path):
+    """Two processes asking for the same library at once: the build lock makes the second one wait and load
+    the first one's entry (without the lock both compile and one loses the publish race)."""
     ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    procs = [ctx.Process(target=_worker, args=(str(tmp_path), queue)) for _ in range(2)]
+    queue, barrier = ctx.Queue(), ctx.Barrier(2)
+    procs = [ctx.Process(target=_worker, args=(str(tmp_path), queue, barrier)) for _ in range(2)]
     for p in procs:
         p.start()
     results = [queue.get(timeout=300) for _ in procs]
@@ -441,28 +453,44 @@ def test_two_processes_building_at_once_both_succeed(prism_model, tmp_path):
     want = prism_model["energy"](prism_model.reference_configuration(pv), np.linspace(-1, 1, prism_model.nq), pv)
     for g, w in zip(results[0][1], want):
         _close(g, w.full())
-    # exactly one published entry, no temporary build directories left behind
+    # exactly one published entry, no temporary build directories or lock files left behind
     children = sorted(p.name for p in (tmp_path / C._LAYOUT).iterdir())
-    assert len(children) == 1 and not children[0].startswith(("tmp-", "trash-")), children
-    # at least one process compiled; if both did, one of them lost the rename race and used the winner's
-    compiles = [r[2]["compiles"] for r in results]
-    assert sum(c > 0 for c in compiles) >= 1
-    if all(c > 0 for c in compiles):
-        assert sum(r[2]["races_lost"] for r in results) == 1
+    assert len(children) == 1 and len(children[0]) == 32, children
+    stats = [r[2] for r in results]
+    assert sorted(st["compiles"] > 0 for st in stats) == [False, True], stats  # one compiled ...
+    (other,) = [st for st in stats if st["compiles"] == 0]
+    assert other["hits"] == 1 and other["child_probes"] == 0  # ... the other loaded its entry
+    assert sum(st["races_lost"] for st in stats) == 0
+
+
+def test_losing_the_publish_race_uses_the_winners_entry(prism_model, tmp_path):
+    """Where locks do not work, two builds can finish at once: the second rename fails and that process
+    discards its copy and loads the published entry (the same library file in every process)."""
+    names, der = ["com"], {}
+    CG.model_functions(prism_model, names=names, derivatives=der, cache=tmp_path, progress=False)
+    spec = K.spec_for(prism_model, names, derivatives=der)
+    root = C.cache_root(tmp_path)
+    workdir = C._new_workdir(root, f"tmp-{spec.key[:12]}-")
+    mine = C._build_verified(prism_model, spec, workdir, "quarantine-", False, 1)
+    lost = CG.STATS["races_lost"]
+    got = C._publish(workdir, root / spec.key[:32], root, prism_model, spec, mine, False)
+    assert CG.STATS["races_lost"] == lost + 1 and got is not mine
+    assert not workdir.exists()
+    assert [p.name for p in root.iterdir()] == [spec.key[:32]]
 
 
 def test_progress_message_says_what_is_compiled(prism_model, tmp_path, capfd):
-    C.model_functions(prism_model, names=["energy"], derivatives={}, cache=tmp_path, progress=True)
+    CG.model_functions(prism_model, names=["energy"], derivatives={}, cache=tmp_path, progress=True)
     err = capfd.readouterr().err
     assert "compiling energy" in err and "prism-3bar" in err and "done in" in err and " s\n" in err
-    C.model_functions(prism_model, names=["energy"], derivatives={}, cache=tmp_path, progress=True)
+    CG.model_functions(prism_model, names=["energy"], derivatives={}, cache=tmp_path, progress=True)
     assert "compiling" not in capfd.readouterr().err  # a hit is silent
 
 
 def test_no_cache_mode_builds_privately(prism_model, tmp_path, monkeypatch):
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
     calls = _count_compiles(monkeypatch)
-    fns = C.model_functions(prism_model, names=["energy"], derivatives={}, cache=False, progress=False)
+    fns = CG.model_functions(prism_model, names=["energy"], derivatives={}, cache=False, progress=False)
     assert calls and not (tmp_path / C._LAYOUT).exists()
     pv = prism_model.parameters(et.preset("optimal"))
     q = prism_model.reference_configuration(pv)
@@ -472,10 +500,10 @@ def test_no_cache_mode_builds_privately(prism_model, tmp_path, monkeypatch):
 
 
 def test_clear_cache(prism_model, tmp_path):
-    C.model_functions(prism_model, names=["energy"], derivatives={}, cache=tmp_path, progress=False)
-    assert C.cache_entry(prism_model, ["energy"], cache=tmp_path, derivatives={}) is not None
-    assert C.clear_cache(tmp_path) == 1
-    assert C.cache_entry(prism_model, ["energy"], cache=tmp_path, derivatives={}) is None
+    CG.model_functions(prism_model, names=["energy"], derivatives={}, cache=tmp_path, progress=False)
+    assert CG.cache_entry(prism_model, ["energy"], cache=tmp_path, derivatives={}) is not None
+    assert CG.clear_cache(tmp_path) == 1
+    assert CG.cache_entry(prism_model, ["energy"], cache=tmp_path, derivatives={}) is None
 
 
 # ------------------------------------------------------------------------------------------ slow: full robot
@@ -483,7 +511,7 @@ def test_clear_cache(prism_model, tmp_path):
 def test_icosahedron_compiled_agrees_and_hits(tmp_path, monkeypatch):
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
     m = et.build_model(et.icosahedron(), "jointed")
-    fns = C.model_functions(m, progress=False)
+    fns = CG.model_functions(m, progress=False)
     assert set(fns) == set(m.functions)
     pv = _perturbed_params(m, 16)
     for q, v, u in _states(m, pv, 3, seed=17):
@@ -495,28 +523,44 @@ def test_icosahedron_compiled_agrees_and_hits(tmp_path, monkeypatch):
         for g, w in zip(fns["energy"](q, v, pv), m["energy"](q, v, pv)):
             _close(g.full(), w.full())
     _forbid_compiler(monkeypatch)
-    C.model_functions(et.build_model(et.icosahedron(), "jointed"), progress=False)
+    CG.model_functions(et.build_model(et.icosahedron(), "jointed"), progress=False)
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
 
 
 def test_stale_build_directories_are_removed(prism_model, tmp_path):
+    """Build directories of dead processes go at the next build; those of live processes stay; those whose
+    owner cannot be checked (no owner file: an older version, or another host) go after 6 h."""
     root = tmp_path / C._LAYOUT
-    stale, fresh = root / "tmp-0123456789ab-dead", root / "tmp-0123456789ab-live"
-    stale.mkdir(parents=True)
-    fresh.mkdir()
-    old = __import__("time").time() - 7 * 3600
-    os.utime(stale, (old, old))
-    C.model_functions(prism_model, names=["com"], derivatives={}, cache=tmp_path, progress=False)
-    assert not stale.exists()  # left by a killed process
-    assert fresh.exists()  # may be another process's build in progress
+    old_unknown, new_unknown = root / "tmp-0123456789ab-old", root / "tmp-0123456789ab-new"
+    dead, live, other_host = (root / f"tmp-0123456789ab-{n}" for n in ("dead", "live", "host"))
+    for d in (old_unknown, new_unknown, dead, live, other_host):
+        d.mkdir(parents=True)
+        (d / "el_x.c").write_text("/* a partial build */")
+    (dead / "owner.json").write_text(json.dumps({"pid": _dead_pid(), "host": socket.gethostname()}))
+    (live / "owner.json").write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                                                 "started": C._process_start(os.getpid())}))
+    (other_host / "owner.json").write_text(json.dumps({"pid": _dead_pid(), "host": "another-host"}))
+    (root / "trash-0123456789ab").write_text("a moved-aside entry that was a plain file")
+    old = time.time() - 7 * 3600
+    os.utime(old_unknown, (old, old))
+    CG.model_functions(prism_model, names=["com"], derivatives={}, cache=tmp_path, progress=False)
+    assert not dead.exists() and not old_unknown.exists()  # left by killed processes
+    assert not (root / "trash-0123456789ab").exists()
+    assert live.exists() and new_unknown.exists() and other_host.exists()  # may be builds in progress
 
 
 def test_jacobian_split_into_column_blocks_agrees(prism_model, tmp_path, monkeypatch):
     """Large Jacobians are compiled as column blocks (parallel translation units) behind a wrapper with
     the jac_ode signature; forced here on the small model by lowering the block size."""
-    monkeypatch.setattr(C, "BLOCK_INSTRUCTIONS", 5_000)
-    fns = C.model_functions(prism_model, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path,
+    monkeypatch.setattr(K, "BLOCK_INSTRUCTIONS", 5_000)
+    fns = CG.model_functions(prism_model, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path,
                             progress=False)
-    man = C.cache_entry(prism_model, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
+    man = CG.cache_entry(prism_model, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
     blocks = [c for c, u in man["sources"].items() if any("_jb" in f for f in u["functions"])]
     assert len(blocks) >= 3, man["sources"]
     Jc, Ji = fns["ode"].jacobian(), prism_model["ode"].jacobian()
@@ -535,8 +579,8 @@ def test_ground_model_split_jacobian_agrees(tmp_path):
     """The model with ground contact: its ode Jacobian (~580 k instructions) is compiled as several
     column blocks; it must equal the interpreted Jacobian, also with nodes in contact."""
     m = et.build_model(et.icosahedron(), "jointed", ground=True)
-    fns = C.model_functions(m, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path, progress=False)
-    man = C.cache_entry(m, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
+    fns = CG.model_functions(m, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path, progress=False)
+    man = CG.cache_entry(m, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
     assert sum(any("_jb" in f for f in u["functions"]) for u in man["sources"].values()) >= 3
     pv = m.parameters(et.preset("optimal"))
     rng = np.random.default_rng(20)
