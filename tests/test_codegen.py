@@ -284,8 +284,11 @@ def test_without_steering_casadi_would_build_the_newton_matrix_from_fwd1(prism_m
 # ------------------------------------------------------------------------------------------ cache
 def test_second_build_is_a_cache_hit(prism_model, prism_cache, prism_compiled, monkeypatch):
     _forbid_compiler(monkeypatch)
+    before = dict(CG.STATS)
     again = CG.model_functions(et.build_model(et.prism(), "jointed"), names=NAMES, cache=prism_cache,
                               progress=False)
+    assert CG.STATS["hits"] == before["hits"] + 1
+    assert CG.STATS["child_probes"] == before["child_probes"]  # probed once, right after the build
     pv = _perturbed_params(prism_model, 9)
     q, v, u = next(_states(prism_model, pv, 1, seed=10))
     _close(again["ode"](np.r_[q, v], u, pv).full(), prism_model["ode"](np.r_[q, v], u, pv).full())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 NAME = "cache"
 HELP = "show the compiled-model cache (location, entries, size) or clear it"
 
@@ -11,23 +13,49 @@ def add_arguments(ap) -> None:
 
 
 def _size(path) -> int:
-    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    if not path.is_dir() or path.is_symlink():
+        return path.lstat().st_size
+    return sum(f.lstat().st_size for f in path.rglob("*") if not f.is_dir())
+
+
+def _kind(name: str) -> str:
+    """What a child of the cache root is (see docs/compiled.md, layout)."""
+    for prefix, kind in (("tmp-", "build in progress"), ("lock-", "build lock"), ("trash-", "being removed"),
+                         ("quarantine-", "quarantined (failed its probe)")):
+        if name.startswith(prefix):
+            return kind
+    return "library"
 
 
 def run(args) -> int:
-    from ..codegen import cache_root, clear_cache
+    from ..codegen import CacheError, cache_root, clear_cache
 
     root = cache_root()  # the user cache directory / the current layout version
     if args.action == "clear":
-        n = clear_cache()
+        try:
+            n = clear_cache()
+        except CacheError as exc:
+            print(f"el-tensegrity cache: error: {exc}", file=sys.stderr)
+            return 1
         print(f"removed {n} cache entr{'y' if n == 1 else 'ies'} from {root}")
         return 0
-    entries = sorted(p for p in root.iterdir()) if root.is_dir() else []
+    try:
+        entries = sorted(root.iterdir()) if root.is_dir() else []
+    except OSError as exc:
+        print(f"el-tensegrity cache: error: cannot list {root}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
     print(f"compiled-model cache: {root} (override with $EL_TENSEGRITY_CACHE)")
-    total = 0
+    total, libraries = 0, 0
     for e in entries:
-        s = _size(e) if e.is_dir() else e.stat().st_size
+        try:
+            s = _size(e)
+        except OSError:
+            s = 0
         total += s
-        print(f"  {e.name}  {s / 1e6:8.1f} MB")
-    print(f"  {len(entries)} entries, {total / 1e6:.1f} MB")
+        kind = _kind(e.name)
+        libraries += kind == "library"
+        print(f"  {e.name}  {s / 1e6:8.1f} MB" + ("" if kind == "library" else f"  ({kind})"))
+    other = len(entries) - libraries
+    print(f"  {len(entries)} entries{f' ({libraries} libraries, {other} other)' if other else ''}, "
+          f"{total / 1e6:.1f} MB")
     return 0

@@ -161,9 +161,10 @@ def _new_workdir(parent: Path, prefix: str) -> Path:
     return workdir
 
 
-def _remove_stale(parent: Path, prefix: str) -> None:
+def _remove_stale(parent: Path, prefix: str, *, trash: bool = False, own_only: bool = False) -> None:
     """Remove build directories ``<prefix>*`` whose owner process is gone (at once) or, when the owner
-    cannot be checked, that are older than 6 h; in the cache root also every ``trash-*`` left behind."""
+    cannot be checked, that are older than 6 h; with ``trash`` (the cache root) also every ``trash-*`` left
+    behind.  ``own_only``: only this user's (in a shared temporary directory)."""
     try:
         children = list(parent.iterdir())
     except OSError:
@@ -172,12 +173,12 @@ def _remove_stale(parent: Path, prefix: str) -> None:
     for child in children:
         name = child.name
         try:
-            if name.startswith("trash-"):
+            if trash and name.startswith("trash-"):
                 _remove(child)
             elif name.startswith(prefix):
                 st = child.lstat()
-                if st.st_uid != os.geteuid():
-                    continue  # another user's (a shared temporary directory)
+                if own_only and st.st_uid != os.geteuid():
+                    continue
                 alive = _owner_alive(child)
                 if alive is False or (alive is None and now - st.st_mtime > _STALE_S):
                     _remove(child)
@@ -285,14 +286,15 @@ def _probed_sha(entry: Path) -> str | None:
         return None
 
 
-def _open_entry(entry: Path, model, spec: Spec) -> dict:
+def _open_entry(entry: Path, model, spec: Spec, todo: list | None = None) -> dict:
     """Verify and load an entry (or a finished build directory); returns name → external Function.
 
     Checks, in order: the manifest parses and holds the key; the library exists and its SHA-256 equals the
     manifest's (before any ``dlopen``); unless ``probed.json`` holds that same SHA-256, the library and its
     derivatives are probed in a child process (then ``probed.json`` is written, if the entry is writable);
-    the Functions are loaded here and probed again (the Functions only: fast).  Raises
-    :class:`probe.Untrusted` (:class:`probe.Crashed` if the child process died) with the reason."""
+    the Functions are loaded here and probed again (the Functions only: fast).  ``todo``: the probe cases
+    with derivatives, if already computed.  Raises :class:`probe.Untrusted` (:class:`probe.Crashed` if the
+    child process died) with the reason."""
     try:
         manifest = json.loads((entry / _MANIFEST).read_text())
     except (OSError, ValueError) as exc:
@@ -306,7 +308,8 @@ def _open_entry(entry: Path, model, spec: Spec) -> dict:
     if sha != manifest.get("library_sha256"):
         raise probe.Untrusted(f"SHA-256 of {lib.name} does not match the manifest")
     vouched = _probed_sha(entry) == sha
-    todo = probe.cases(model, spec.names, spec.der, derivatives=not vouched)
+    if todo is None:
+        todo = probe.cases(model, spec.names, spec.der, derivatives=not vouched)
     if not vouched:
         STATS["child_probes"] += 1
         probe.in_child(lib, todo)
@@ -391,9 +394,10 @@ def _build_verified(model, spec: Spec, workdir: Path, quarantine_prefix: str, pr
     Functions.  A build that fails its probe is kept for inspection (renamed to
     ``<quarantine_prefix><key12>-*`` beside it) and raises :class:`CacheError`; on any other error or an interruption ``workdir`` is removed."""
     try:
+        todo = probe.cases(model, spec.names, spec.der, derivatives=True)  # a NaN probe fails before gcc runs
         build.compile_library(model, spec, workdir, progress, jobs)
         _make_readable(workdir)
-        return _open_entry(workdir, model, spec)
+        return _open_entry(workdir, model, spec, todo)
     except probe.Untrusted as exc:
         try:
             kept = _quarantine(workdir, f"{quarantine_prefix}{spec.key[:12]}-", exc)
@@ -439,7 +443,7 @@ def _from_cache(model, spec: Spec, root: Path, progress: bool, jobs: int) -> dic
         if fns is not None:
             STATS["hits"] += 1
             return fns
-        _remove_stale(root, "tmp-")
+        _remove_stale(root, "tmp-", trash=True)
         try:
             workdir = _new_workdir(root, f"tmp-{spec.key[:12]}-")
         except OSError as exc:
@@ -465,7 +469,7 @@ atexit.register(_remove_private_builds)
 def _private(model, spec: Spec, progress: bool, jobs: int) -> dict:
     """Build into a private temporary directory (removed when this process exits)."""
     parent = Path(tempfile.gettempdir())
-    _remove_stale(parent, _PRIVATE_PREFIX)
+    _remove_stale(parent, _PRIVATE_PREFIX, own_only=True)
     STATS["private_builds"] += 1
     with processes.terminate_unwinds():
         workdir = _new_workdir(parent, f"{_PRIVATE_PREFIX}{spec.key[:12]}-")
