@@ -5,6 +5,9 @@ Figures (medians; the machine has 2 noisy cores):
 * ``build_cold_s`` — ``build_model`` + code generation + compilation into an empty cache (one run: it is
   long); ``compile_s`` is the compiler part alone (from the cache manifest).
 * ``build_warm_s`` — ``build_model`` + cache load (key, SHA-256 check, dlopen, probe); target ≤ 0.5 s.
+* ``load_unprobed_s`` — the first load of an entry no probe process has vouched for yet (``probed.json``
+  missing: an entry from an older version, or a replaced library): the same plus the probe of the library
+  and its derivatives in a child process; paid once per entry.
 * ``rhs_eval_us`` / ``jac_eval_us`` — µs per evaluation of ``ode`` / its Jacobian ``jac_ode``,
   compiled, with the interpreted (SX virtual machine) time as baseline; ``ratio`` = interpreted / compiled.
   Evaluated through ``Function.map(N, "serial")`` so that the ~30 µs Python call overhead is excluded.
@@ -20,6 +23,7 @@ from __future__ import annotations
 import statistics
 import tempfile
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -48,7 +52,7 @@ def _idas_run(model, ode, x0, pv, duration):
 
 def run(quick: bool) -> list[dict]:
     import el_tensegrity as et
-    from el_tensegrity.codegen import cache as C
+    import el_tensegrity.codegen as C
 
     out = []
     repeat = 3 if quick else 7
@@ -80,6 +84,16 @@ def run(quick: bool) -> list[dict]:
                                      for _ in range(repeat)])
         out.append({"name": "build_warm_s", "value": round(statistics.median(ts), 3), "unit": "s",
                     "model": "jointed icosahedron", "build_model_s": round(t_model, 3), "target": 0.5})
+        entry = Path(C.cache_entry(m, cache=ico_cache)["path"])
+        ts = []
+        for _ in range(repeat):
+            (entry / "probed.json").unlink()
+            t0 = time.perf_counter()
+            C.model_functions(m, cache=ico_cache, progress=False)
+            ts.append(time.perf_counter() - t0)
+        assert (entry / "probed.json").is_file()
+        out.append({"name": "load_unprobed_s", "value": round(statistics.median(ts), 3), "unit": "s",
+                    "model": "jointed icosahedron", "note": "cache load incl. the child-process probe (once per entry)"})
 
         # ------------------------------------------------------------------ evaluation speed
         pv = m.parameters(et.preset("optimal"))

@@ -392,7 +392,8 @@ def _build_verified(model, spec: Spec, workdir: Path, quarantine_prefix: str, pr
                     ) -> dict:
     """Build in the new directory ``workdir``, probe (child process, then in process); returns the
     Functions.  A build that fails its probe is kept for inspection (renamed to
-    ``<quarantine_prefix><key12>-*`` beside it) and raises :class:`CacheError`; on any other error or an interruption ``workdir`` is removed."""
+    ``<quarantine_prefix><key12>-*`` beside it) and raises :class:`CacheError`; on any other error or an
+    interruption ``workdir`` is removed."""
     try:
         todo = probe.cases(model, spec.names, spec.der, derivatives=True)  # a NaN probe fails before gcc runs
         build.compile_library(model, spec, workdir, progress, jobs)
