@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -87,6 +88,14 @@ def prism_model():
 @pytest.fixture(scope="module")
 def prism_cache(tmp_path_factory):
     return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def energy_cache(prism_model, tmp_path_factory):
+    """A cache holding the prism's ``energy`` library, built once; tests damage copies of it."""
+    cache = tmp_path_factory.mktemp("energy_cache")
+    CG.model_functions(prism_model, names=["energy"], derivatives={}, cache=cache, progress=False)
+    return cache
 
 
 @pytest.fixture(scope="module")
@@ -370,10 +379,10 @@ def _delete_library(entry: Path):
 
 @pytest.mark.parametrize("damage", [_garble_library, _truncate_library, _garble_manifest, _wrong_key_manifest,
                                     _delete_library])
-def test_corrupt_cache_entry_is_detected_and_rebuilt(prism_model, tmp_path, monkeypatch, damage):
+def test_corrupt_cache_entry_is_detected_and_rebuilt(prism_model, energy_cache, tmp_path, monkeypatch, damage):
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
     names = ["energy"]
-    CG.model_functions(prism_model, names=names, derivatives={}, progress=False)
+    shutil.copytree(energy_cache / C._LAYOUT, tmp_path / C._LAYOUT)
     entry = _entry(tmp_path)
     damage(entry)
     calls = _count_compiles(monkeypatch)
@@ -391,10 +400,10 @@ def test_corrupt_cache_entry_is_detected_and_rebuilt(prism_model, tmp_path, monk
     assert [p.name for p in (tmp_path / C._LAYOUT).iterdir()] == [_entry(tmp_path).name]
 
 
-def test_library_that_computes_something_else_is_rejected(prism_model, tmp_path, monkeypatch):
+def test_library_that_computes_something_else_is_rejected(prism_model, energy_cache, tmp_path, monkeypatch):
     """A library whose SHA-256 matches its manifest but whose numbers are wrong fails the probe check."""
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
-    CG.model_functions(prism_model, names=["energy"], derivatives={}, progress=False)
+    shutil.copytree(energy_cache / C._LAYOUT, tmp_path / C._LAYOUT)
     entry = _entry(tmp_path)
     man = json.loads((entry / "manifest.json").read_text())
     # the same function names and signature from a different robot (the prism's bars paired with other

@@ -45,6 +45,19 @@ def prism_model():
     return et.build_model(et.prism(), "jointed")
 
 
+@pytest.fixture(scope="module")
+def energy_cache(prism_model, tmp_path_factory):
+    """A cache holding the prism's ``energy`` library, built once; tests damage copies of it."""
+    cache = tmp_path_factory.mktemp("energy_cache")
+    CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=cache, progress=False)
+    return cache
+
+
+def _copy_entry(src: Path, dst: Path) -> None:
+    """Copy a cache's entries (content-keyed, so a copy is as good as a build)."""
+    shutil.copytree(src / C._LAYOUT, dst / C._LAYOUT, symlinks=True, dirs_exist_ok=True)
+
+
 def _agrees_with_interpreted(model, fns, name="energy"):
     pv = model.parameters(et.preset("optimal"))
     rng = np.random.default_rng(3)
@@ -187,9 +200,9 @@ def _entry_of(model, cache) -> Path:
     return C.cache_root(cache) / CG.cache_key(model, NAMES, derivatives=DER)[:32]
 
 
-def test_corrupt_entry_in_a_read_only_cache(prism_model, tmp_path):
+def test_corrupt_entry_in_a_read_only_cache(prism_model, energy_cache, tmp_path):
     """Today: a traceback while moving the entry aside.  Now: one warning and a private build."""
-    CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=tmp_path, progress=False)
+    _copy_entry(energy_cache, tmp_path)
     entry = _entry_of(prism_model, tmp_path)
     _garble(entry)
     with _read_only(tmp_path), pytest.warns(CG.CacheWarning) as rec:
@@ -202,10 +215,10 @@ def test_corrupt_entry_in_a_read_only_cache(prism_model, tmp_path):
 
 
 @pytest.mark.parametrize("probed", [True, False])
-def test_read_only_cache_hit_writes_nothing(prism_model, tmp_path, monkeypatch, probed):
+def test_read_only_cache_hit_writes_nothing(prism_model, energy_cache, tmp_path, monkeypatch, probed):
     """A valid entry in a read-only cache is a hit; one never probed in a child process is probed there on
     every load (its result cannot be recorded), still without a warning."""
-    CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=tmp_path, progress=False)
+    _copy_entry(energy_cache, tmp_path)
     entry = _entry_of(prism_model, tmp_path)
     if not probed:
         (entry / "probed.json").unlink()
@@ -241,10 +254,10 @@ def test_stray_item_where_an_entry_should_be(prism_model, tmp_path, stray):
 
 
 # ------------------------------------------------------------------------------------------ probe process
-def test_entry_is_probed_in_a_child_process_once(prism_model, tmp_path):
+def test_entry_is_probed_in_a_child_process_once(prism_model, energy_cache, tmp_path):
     """An entry whose library no probe process has vouched for (older entries, a replaced library) is
     probed once in a child process, recorded in probed.json, and then loaded without one."""
-    CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=tmp_path, progress=False)
+    _copy_entry(energy_cache, tmp_path)
     entry = _entry_of(prism_model, tmp_path)
     man = CG.cache_entry(prism_model, NAMES, cache=tmp_path, derivatives=DER)
     assert man["probed"] is True
@@ -288,12 +301,13 @@ def _run_scenario(cache: Path) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("where", [pytest.param("hang", marks=pytest.mark.slow), "evaluation", "load"])
-def test_library_that_crashes_is_quarantined_not_loaded(prism_model, tmp_path, where):
+@pytest.mark.parametrize("where", ["evaluation", pytest.param("load", marks=pytest.mark.slow),
+                                   pytest.param("hang", marks=pytest.mark.slow)])
+def test_library_that_crashes_is_quarantined_not_loaded(prism_model, energy_cache, tmp_path, where):
     """A library replaced by one that dereferences NULL (or never returns), with the manifest's SHA-256
     rewritten to match: today every later run segfaults until ``cache clear``.  Now the probe process dies
     instead, the entry is quarantined with one warning and rebuilt, and the next run is a plain hit."""
-    CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=tmp_path, progress=False)
+    _copy_entry(energy_cache, tmp_path)
     entry = _entry_of(prism_model, tmp_path)
     man = json.loads((entry / "manifest.json").read_text())
     (source,) = [c for c in man["sources"]]
@@ -398,8 +412,8 @@ def test_killed_build_leaves_no_compiler_and_no_build_directory(prism_model, tmp
 
 
 # ------------------------------------------------------------------------------------------ clearing
-def test_clear_cache_removes_leftovers_and_keeps_builds_in_progress(prism_model, tmp_path):
-    CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=tmp_path, progress=False)
+def test_clear_cache_removes_leftovers_and_keeps_builds_in_progress(prism_model, energy_cache, tmp_path):
+    _copy_entry(energy_cache, tmp_path)
     root = tmp_path / C._LAYOUT
     (root / ("f" * 32)).write_text("a stray file")
     (root / "quarantine-0123456789ab-00000000").mkdir()
@@ -415,10 +429,10 @@ def test_clear_cache_removes_leftovers_and_keeps_builds_in_progress(prism_model,
         os.close(fd)
 
 
-def test_clear_read_only_cache_says_what_it_could_not_remove(prism_model, tmp_path, capsys, monkeypatch):
+def test_clear_read_only_cache_says_what_it_could_not_remove(prism_model, energy_cache, tmp_path, capsys, monkeypatch):
     from el_tensegrity.cli import main
 
-    CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=tmp_path, progress=False)
+    _copy_entry(energy_cache, tmp_path)
     entry = _entry_of(prism_model, tmp_path)
     with _read_only(tmp_path):
         with pytest.raises(CG.CacheError, match=f"could not remove 1 item from .*{entry.name}"):
