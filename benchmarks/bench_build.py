@@ -93,7 +93,8 @@ def run(quick: bool) -> list[dict]:
             ts.append(time.perf_counter() - t0)
         assert (entry / "probed.json").is_file()
         out.append({"name": "load_unprobed_s", "value": round(statistics.median(ts), 3), "unit": "s",
-                    "model": "jointed icosahedron", "note": "cache load incl. the child-process probe (once per entry)"})
+                    "model": "jointed icosahedron",
+                    "note": "cache load incl. the child-process probe (once per entry)"})
 
         # ------------------------------------------------------------------ evaluation speed
         pv = m.parameters(et.preset("optimal"))

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import threading
 import time
 import warnings
 from contextlib import contextmanager
@@ -288,7 +289,8 @@ _SCENARIO = textwrap.dedent("""
         fns = CG.model_functions(m, names=["energy"], derivatives={}, cache=sys.argv[1], progress=False)
     pv = m.parameters(et.preset("optimal"))
     q, v = m.reference_configuration(pv), np.linspace(-1, 1, m.nq)
-    ok = all(np.allclose(a.full(), b.full(), rtol=1e-10) for a, b in zip(fns["energy"](q, v, pv), m["energy"](q, v, pv)))
+    pairs = zip(fns["energy"](q, v, pv), m["energy"](q, v, pv))
+    ok = all(np.allclose(a.full(), b.full(), rtol=1e-10) for a, b in pairs)
     print(json.dumps({"stats": CG.STATS, "ok": bool(ok),
                       "warnings": [str(w.message) for w in rec if issubclass(w.category, CG.CacheWarning)]}))
 """)
@@ -468,3 +470,53 @@ def _dead_pid() -> int:
     proc = subprocess.Popen([sys.executable, "-c", "pass"])
     proc.wait()
     return proc.pid
+
+
+def test_no_writable_directory_at_all_gives_the_interpreted_functions(prism_model, tmp_path, monkeypatch):
+    locked = tmp_path / "ro"
+    (locked / "cache" / C._LAYOUT).mkdir(parents=True)
+    (locked / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(locked / "tmp"))
+    _forbid_compiler(monkeypatch)
+    with _read_only(locked), pytest.warns(CG.CacheWarning) as rec:
+        fns = CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=locked / "cache", progress=False)
+    assert [("private copy" in str(w.message), "interpreted" in str(w.message)) for w in rec] == \
+        [(True, False), (False, True)]
+    assert fns["energy"] is prism_model["energy"]
+
+
+# ------------------------------------------------------------------------------------------ the build lock
+def test_second_builder_waits_for_the_lock_and_loads_the_entry(prism_model, energy_cache, tmp_path, monkeypatch,
+                                                               capfd):
+    """While another process holds the key's build lock, a caller waits (and says so), then loads the entry
+    that process published instead of compiling it again."""
+    key = CG.cache_key(prism_model, NAMES, derivatives=DER)
+    root = tmp_path / C._LAYOUT
+    root.mkdir()
+    lock = root / f"lock-{key[:32]}"
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # "the other process" is building
+    _forbid_compiler(monkeypatch)
+    waits = CG.STATS["lock_waits"]
+    result = {}
+
+    def caller():
+        try:
+            result["fns"] = CG.model_functions(prism_model, names=NAMES, derivatives=DER, cache=tmp_path)
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            result["error"] = exc
+
+    thread = threading.Thread(target=caller)
+    thread.start()
+    deadline = time.time() + 60
+    while CG.STATS["lock_waits"] == waits and time.time() < deadline:
+        time.sleep(0.05)
+    assert thread.is_alive() and CG.STATS["lock_waits"] == waits + 1
+    _copy_entry(energy_cache, tmp_path)  # the other process publishes its entry ...
+    os.unlink(lock)  # ... removes its lock file and releases the lock
+    os.close(fd)
+    thread.join(timeout=60)
+    assert "error" not in result, result
+    _agrees_with_interpreted(prism_model, result["fns"])
+    assert "waiting for another process compiling energy of the jointed prism-3bar model" in capfd.readouterr().err
+    assert _children(root) == [key[:32]]

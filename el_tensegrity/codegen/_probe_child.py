@@ -1,10 +1,14 @@
 """The probe process: load a compiled model library, evaluate its Functions at given inputs, print the results.
 
 Started by :func:`el_tensegrity.codegen.probe.in_child` (this file run as a script, without importing the
-package: it needs only CasADi) with a JSON request on stdin: ``{"library": path, "cases": [{"function": name, "kind": null | "jac" | "fwd"
-| "adj", "args": [nonzeros of each input]}]}``.  It answers one line ``PROBE {json}`` on stdout: per case the
-signature (input/output names, serialized sparsities) and the dense outputs, or an ``"error"``.  A library
-that crashes kills only this process; the caller sees the signal.
+package: it needs only CasADi) with a JSON request on stdin::
+
+    {"library": path, "cases": [{"function": name, "kind": null | "jac" | "fwd" | "adj",
+                                 "args": [nonzeros of each input]}, ...]}
+
+It answers one line ``PROBE {json}`` on stdout: per case the signature (input/output names, serialized
+sparsities) and the outputs (shape, column-major dense values), or an ``"error"``.  A library that crashes
+kills only this process; the caller sees the signal.
 """
 
 from __future__ import annotations

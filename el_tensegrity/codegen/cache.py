@@ -213,7 +213,7 @@ def _key_lock(root: Path, spec: Spec, model, progress: bool):
         announced = False
         while True:
             try:
-                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+                fd = os.open(path, os.O_RDONLY | os.O_CREAT, 0o644)  # flock needs no write access
             except OSError as exc:
                 raise _CannotUseCache(f"the cache directory {root} is not writable ({exc.strerror or exc})") from None
             try:
@@ -526,8 +526,8 @@ def model_functions(model, mode: str = "compiled", names=None, cache=None, progr
     try:
         return _private(model, spec, progress, jobs)
     except OSError as exc:
-        _warn(f"no temporary directory is writable for a private build either ({exc}); using the "
-              f"interpreted functions")
+        _warn(f"the private build in the temporary directory {tempfile.gettempdir()} failed too ({exc}); "
+              f"using the interpreted functions")
         return {n: model.functions[n] for n in spec.names}
 
 
@@ -557,7 +557,7 @@ def clear_cache(cache=None) -> int:
             continue
         if child.name.startswith("lock-"):
             try:
-                fd = os.open(child, os.O_RDWR)
+                fd = os.open(child, os.O_RDONLY)
             except OSError:
                 continue
             try:

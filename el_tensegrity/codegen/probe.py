@@ -163,6 +163,8 @@ def _compare_signature(case: Case, signature: dict) -> None:
 
 def _compare_outputs(case: Case, got) -> None:
     """Raise :class:`Untrusted` unless every compiled output agrees with the interpreted one."""
+    if len(got) != len(case.want):
+        raise Untrusted(f"{case.label}: {len(got)} outputs instead of {len(case.want)}")
     for k, (g, w) in enumerate(zip(got, case.want)):
         g = np.asarray(g, float)
         if not agree(g, w):
@@ -224,6 +226,8 @@ def in_child(library: Path, todo: list[Case], timeout: float | None = None) -> N
                          f"{out.stderr.strip()[-1500:] or 'no error output'}")
     if "error" in result:
         raise Untrusted(f"cannot load or evaluate {library.name}: {result['error']}")
+    if len(result.get("cases", ())) != len(todo):
+        raise Untrusted(f"the probe process answered {len(result.get('cases', ()))} of {len(todo)} cases")
     for case, res in zip(todo, result["cases"]):
         if "error" in res:
             raise Untrusted(f"{case.label}: {res['error']}")
