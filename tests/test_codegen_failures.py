@@ -520,3 +520,18 @@ def test_second_builder_waits_for_the_lock_and_loads_the_entry(prism_model, ener
     _agrees_with_interpreted(prism_model, result["fns"])
     assert "waiting for another process compiling energy of the jointed prism-3bar model" in capfd.readouterr().err
     assert _children(root) == [key[:32]]
+
+
+def test_cache_info_says_what_each_item_is(tmp_path, monkeypatch, capsys):
+    from el_tensegrity.cli import main
+
+    monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
+    root = C.cache_root()
+    for name in ("0" * 32, "quarantine-0123456789ab-1", "tmp-0123456789ab-2"):
+        (root / name).mkdir(parents=True)
+    (root / f"lock-{'0' * 32}").write_text("")
+    assert main(["cache"]) == 0
+    lines = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines()[1:-1]}
+    assert "(" not in lines["0" * 32]
+    assert "quarantined" in lines["quarantine-0123456789ab-1"] and "in progress" in lines["tmp-0123456789ab-2"]
+    assert "build lock" in lines[f"lock-{'0' * 32}"]
