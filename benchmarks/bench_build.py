@@ -4,7 +4,8 @@ Figures (medians; the machine has 2 noisy cores):
 
 * ``build_cold_s`` — ``build_model`` + code generation + compilation into an empty cache (one run: it is
   long); ``compile_s`` is the compiler part alone (from the cache manifest).
-* ``build_warm_s`` — ``build_model`` + cache load (key, SHA-256 check, dlopen, probe); target ≤ 0.5 s.
+* ``build_warm_s`` — ``build_model`` + cache load (key, SHA-256 check, dlopen, probe); target ≤ 0.5 s;
+  ``load_s`` is the cache load alone.
 * ``load_unprobed_s`` — the first load of an entry no probe process has vouched for yet (``probed.json``
   missing: an entry from an older version, or a replaced library): the same plus the probe of the library
   and its derivatives in a child process; paid once per entry.
@@ -74,16 +75,19 @@ def run(quick: bool) -> list[dict]:
         if quick:
             ico_cache = None  # the user cache: built once, then reused by every quick run
         C.model_functions(et.build_model(et.icosahedron(), "jointed"), cache=ico_cache, progress=True)
-        ts = []
+        ts, loads = [], []
         for _ in range(repeat):
             t0 = time.perf_counter()
             m = et.build_model(et.icosahedron(), "jointed")
+            t1 = time.perf_counter()
             fns = C.model_functions(m, cache=ico_cache, progress=False)
             ts.append(time.perf_counter() - t0)
+            loads.append(time.perf_counter() - t1)
         t_model = statistics.median([_timed(lambda: et.build_model(et.icosahedron(), "jointed"))
                                      for _ in range(repeat)])
         out.append({"name": "build_warm_s", "value": round(statistics.median(ts), 3), "unit": "s",
-                    "model": "jointed icosahedron", "build_model_s": round(t_model, 3), "target": 0.5})
+                    "model": "jointed icosahedron", "build_model_s": round(t_model, 3),
+                    "load_s": round(statistics.median(loads), 3), "target": 0.5})
         entry = Path(C.cache_entry(m, cache=ico_cache)["path"])
         ts = []
         for _ in range(repeat):
