@@ -238,3 +238,12 @@ def ground_jacobian_function(m, name="dg_ground"):
     J = ca.vertcat(*rows)
     f = ca.Function(name, [m.x, m.u, m.p], [J], ["x", "u", "p"], ["jac"])
     return {name: f}, [(name, list(range(m.nq, m.nx)), list(range(m.nx)))]
+
+
+def standard_setup(progress: bool = False):
+    """(model, params, p, rest state, library with the exact x-only Jacobian blocks, their specs)."""
+    m, par, pv = model_and_params()
+    x0 = rest(m, pv)
+    fe, se = jacobian_functions(m, 4)
+    lib, _ = library(m, fe, progress=progress)
+    return m, par, pv, x0, lib, se

@@ -40,10 +40,7 @@ PHASES = ("ramp", "hold", "push-off", "flight", "landing")
 
 def _setup():
     warnings.simplefilter("ignore")
-    m, par, pv = L.model_and_params()
-    x0 = L.rest(m, pv)
-    fe, se = L.jacobian_functions(m, 4)
-    lib, _ = L.library(m, fe, progress=True)
+    m, _, pv, x0, lib, se = L.standard_setup(progress=True)
     return m, pv, x0, lib, se
 
 

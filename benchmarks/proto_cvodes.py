@@ -46,10 +46,7 @@ def integrator(m, fn, plugin, n_out, rtol, atol, extra=None):
 
 def main():
     warnings.simplefilter("ignore")
-    m, par, pv = L.model_and_params()
-    x0 = L.rest(m, pv)
-    fe, se = L.jacobian_functions(m, 4)
-    libe, _ = L.library(m, fe, progress=False)
+    m, par, pv, x0, libe, se = L.standard_setup()
     fn = ca.external("ode_power", ca.Importer(X.build_wrapper(m, libe, X.wrapper_source(m, se)), "dll"))
     at = np.r_[np.full(m.nq, 1e-7), np.full(m.nq, 1e-5), np.full(12, 1e-5)]
     ch = L.standard_chunks(m)

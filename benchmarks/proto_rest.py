@@ -48,8 +48,7 @@ def main():
                       "com_z_settle_m": com(x_settle), "com_z_formfind_m": com(x_ff),
                       "max_node_dz_m": float(np.max(np.abs(d[:, 2]))), "max_node_dxy_m": float(np.max(np.abs(d[:, :2]))),
                       "settle_max_speed_m_s": float(np.max(np.abs(x_settle[m.nq:])))}), flush=True)
-    fe, se = L.jacobian_functions(m, 4)
-    lib, _ = L.library(m, fe, progress=False)
+    _, _, _, _, lib, se = L.standard_setup()
     out = {}
     for name, x0 in (("settle", x_settle), ("formfind", x_ff)):
         r = L.run_driver(m, pv, x0, L.standard_chunks(m), lib, se, rtol=1e-6, atol=1e-9)

@@ -238,10 +238,7 @@ def main(argv=None):
     from el_tensegrity.model import build_model
     from el_tensegrity.sim.simulate import model_functions_for
 
-    m, par, pv = L.model_and_params()
-    x0 = L.rest(m, pv)
-    fe, se = L.jacobian_functions(m, 4)
-    libe, _ = L.library(m, fe, progress=False)
+    m, par, pv, x0, libe, se = L.standard_setup()
     m2 = build_model(et.icosahedron(), "jointed", ground=False, member_contact=True)
     f2, s2 = L.jacobian_functions(m, 4, power=True, prefix="ng", source=m2)
     fg, sg = L.ground_jacobian_function(m)
