@@ -58,6 +58,7 @@ model needs first derivatives only).  Measured accuracy: ``docs/simulation.md`` 
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, replace
 from typing import Sequence
 
@@ -209,7 +210,7 @@ class IntervalIntegrator:
         plugin, opts = options.casadi_options()
         n = len(taus)
         self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae, 0.0, list(taus), opts)
-        self.stats: dict = {}
+        self._last = threading.local()  # statistics of this thread's last numeric call
 
     def symbolic(self, x, e, p, ua, ub, h):
         """MX ``(X, E)`` at the τ-grid: states (nx × N) and power quadratures (n_pow × N, continuing from e)."""
@@ -223,6 +224,7 @@ class IntervalIntegrator:
     def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
         """Numeric ``(X, E)``: (N × nx) states and (N × n_pow) quadratures at the τ-grid; the SUNDIALS
         statistics in :attr:`stats`.  A failed integration raises ``RuntimeError`` (CasADi's message)."""
+        self._last.stats = {}
         par = np.r_[np.asarray(p, float).ravel(), np.asarray(ua, float).ravel(), np.asarray(ub, float).ravel(), h]
         x = np.asarray(x, float).ravel()
         e = np.asarray(e, float).ravel()
@@ -232,8 +234,13 @@ class IntervalIntegrator:
         else:
             r = self.function(x0=x, p=par)
             X, E = r["xf"].full().T, e[None, :] + r["qf"].full().T
-        self.stats = dict(self.function.stats())
+        self._last.stats = dict(self.function.stats())
         return X, E
+
+    @property
+    def stats(self) -> dict:
+        """SUNDIALS statistics (``nsteps``, ``nfevals``, ``nlinsetups``, …) of this thread's last call."""
+        return getattr(self._last, "stats", {})
 
     @property
     def n_steps(self) -> int:
