@@ -65,9 +65,23 @@ def test_output_grid_fractions():
 def test_bad_options_name_the_option():
     for kw, msg in [({"mode": "jit"}, "mode"), ({"rtol": 0.0}, "rtol"), ({"linear_solver": "magic"}, "linear_solver"),
                     ({"method": "rk4"}, "method"), ({"max_num_steps": 0}, "max_num_steps"),
-                    ({"max_step": -1.0}, "max_step")]:
+                    ({"max_step": -1.0}, "max_step"), ({"atol": (1e-9, 1e-9)}, "atol"),
+                    ({"atol": (1e-9, 1e-9, 1e-9), "method": "adams"}, "atol")]:
         with pytest.raises(ValueError, match=msg):
             IntegratorOptions(**kw)
+
+
+def test_per_component_absolute_tolerance(leg, optimal):
+    """atol = (positions, velocities, power integrals): equal components reproduce the scalar run exactly;
+    a looser velocity tolerance takes fewer steps."""
+    m = leg
+    pv, x0 = _leg_start(m, optimal)
+    kw = dict(mode="interpreted", rtol=1e-8)
+    runs = {a: simulate(m, pv, x0, [2.0], (0.0, 0.03), atol=a, **kw) for a in (1e-10, (1e-10, 1e-10, 1e-10),
+                                                                                (1e-10, 1e-6, 1e-10))}
+    same, vec, loose = runs.values()
+    assert np.array_equal(same.x, vec.x) and same.stats["n_steps"] == vec.stats["n_steps"]
+    assert loose.stats["n_steps"] < same.stats["n_steps"]
 
 
 # ---------------------------------------------------------------------------------------------- values

@@ -93,15 +93,16 @@ SENSITIVITY_DERIVATIVES = ("jac", "fwd", "adj")
 class IntegratorOptions:
     """Integrator settings; hashable, so they are part of the cache key.
 
-    ``rtol``/``atol`` are SUNDIALS's relative and absolute tolerances on every state (and on the power
-    quadratures when ``power_states``); ``max_step`` bounds the step as a fraction of a knot interval
+    ``rtol`` is SUNDIALS's relative tolerance; ``atol`` the absolute tolerance — one number for every state
+    (and for the power quadratures), or a triple ``(positions m, velocities m/s, power integrals J)``
+    (SUNDIALS's per-component ``abstolv``); ``max_step`` bounds the step as a fraction of a knot interval
     (None: unbounded); ``max_num_steps`` bounds the steps per interval.
     """
 
     mode: str = "compiled"
     method: str = "idas"
     rtol: float = 1e-6
-    atol: float = 1e-9
+    atol: float | tuple = 1e-9
     linear_solver: str = "csparse"
     max_num_steps: int = 200_000
     max_step: float | None = None
@@ -114,11 +115,17 @@ class IntegratorOptions:
             raise ValueError(f"method = {self.method!r} is not allowed: choose one of {sorted(METHODS)}")
         if self.linear_solver not in LINEAR_SOLVERS:
             raise ValueError(f"linear_solver = {self.linear_solver!r} is not allowed: choose one of {LINEAR_SOLVERS}")
-        for nm in ("rtol", "atol"):
-            val = getattr(self, nm)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
-                raise ValueError(f"{nm} = {val!r} is not allowed: must be a finite number > 0")
-            object.__setattr__(self, nm, float(val))
+        object.__setattr__(self, "rtol", _positive("rtol", self.rtol))
+        if isinstance(self.atol, (tuple, list, np.ndarray)):
+            if len(self.atol) != 3:
+                raise ValueError(f"atol = {self.atol!r} is not allowed: one number or (positions, velocities, "
+                                 f"power integrals)")
+            object.__setattr__(self, "atol", tuple(_positive("atol", v) for v in self.atol))
+            if self.method != "idas":
+                raise ValueError(f"atol = {self.atol!r} (per component) is not allowed with method = "
+                                 f"{self.method!r}: SUNDIALS's per-component tolerance is used with 'idas' only")
+        else:
+            object.__setattr__(self, "atol", _positive("atol", self.atol))
         if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, (int, np.integer)) \
                 or self.max_num_steps < 1:
             raise ValueError(f"max_num_steps = {self.max_num_steps!r} is not allowed: must be an integer >= 1")
@@ -133,7 +140,8 @@ class IntegratorOptions:
     def casadi_options(self) -> tuple[str, dict]:
         """(plugin, options) for ``casadi.integrator``."""
         plugin, extra = METHODS[self.method]
-        opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": self.max_num_steps,
+        opts = {"abstol": self.atol if isinstance(self.atol, float) else min(self.atol),
+                "reltol": self.rtol, "max_num_steps": self.max_num_steps,
                 "show_eval_warnings": False,
                 # the Newton matrix of the sensitivity-augmented system without its second-order term: the
                 # compiled model then needs first derivatives only (convergence, not accuracy, is affected)
@@ -146,6 +154,12 @@ class IntegratorOptions:
         if not self.power_states:
             opts["quad_err_con"] = False
         return plugin, opts
+
+
+def _positive(name, val) -> float:
+    if isinstance(val, bool) or not isinstance(val, (int, float, np.floating)) or not (math.isfinite(val) and val > 0):
+        raise ValueError(f"{name} = {val!r} is not allowed: must be a finite number > 0")
+    return float(val)
 
 
 def _options(options, kw) -> IntegratorOptions:
@@ -208,6 +222,9 @@ class IntervalIntegrator:
         else:
             dae["ode"], dae["quad"] = h * xdot, h * pw
         plugin, opts = options.casadi_options()
+        if not isinstance(options.atol, float):
+            a_q, a_v, a_e = options.atol
+            opts["abstolv"] = [a_q] * model.nq + [a_v] * model.nq + ([a_e] * self.n_pow if options.power_states else [])
         n = len(taus)
         self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae, 0.0, list(taus), opts)
         self._last = threading.local()  # statistics of this thread's last numeric call

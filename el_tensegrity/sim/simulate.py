@@ -198,7 +198,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         table; :func:`piecewise_constant` for zero-order-hold samples) or a controller ``f(t, q, v) -> u``
         evaluated every ``control_dt`` s and held in between.
     mode : ``"compiled"`` (generated C, cached) or ``"interpreted"`` (CasADi SX virtual machine).
-    rtol, atol : IDAS tolerances; ``dt_out`` the dense-output spacing (s).
+    rtol, atol : IDAS tolerances; ``atol`` one number or (positions m, velocities m/s, power integrals J);
+        ``dt_out`` the dense-output spacing (s).
     stop_at : stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
         ``stop_delay`` s after it.
     power_tol : relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
@@ -210,7 +211,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     t0, tf = (float(v) for v in t_span)
     if not (math.isfinite(t0) and math.isfinite(tf) and tf > t0):
         raise ValueError(f"t_span = {t_span!r} is not allowed: need finite t0 < tf")
-    for nm, val in (("rtol", rtol), ("atol", atol), ("dt_out", dt_out), ("max_chunk", max_chunk),
+    for nm, val in (("rtol", rtol), ("dt_out", dt_out), ("max_chunk", max_chunk),
                     ("control_dt", control_dt), ("power_tol", power_tol)):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise ValueError(f"{nm} = {val!r} is not allowed: must be a finite number > 0")
