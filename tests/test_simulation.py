@@ -194,7 +194,7 @@ def test_compiled_and_interpreted_simulations_agree(robot_ground, optimal):
     m = robot_ground
     pv = m.parameters(optimal)
     x0 = rest_state(m, pv)
-    act, _ = jump_actuation(m)
+    act, _ = jump_actuation(m, p=pv)
     kw = dict(rtol=1e-10, atol=1e-12, detect_events=False)
     rc = simulate(m, pv, x0, act, (0.0, 0.1), mode="compiled", **kw)
     ri = simulate(m, pv, x0, act, (0.0, 0.1), mode="interpreted", **kw)
