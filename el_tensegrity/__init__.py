@@ -22,3 +22,4 @@ __version__ = "0.2.0"
 from .params import Params, ParameterError, preset, load_toml, save_toml  # noqa: F401,E402
 from .topology import Topology, TopologyError, icosahedron, prism  # noqa: F401,E402
 from .model import Model, build_model  # noqa: F401,E402
+from .codegen.export import export  # noqa: F401,E402

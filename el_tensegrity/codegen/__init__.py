@@ -7,7 +7,9 @@
 * :mod:`~el_tensegrity.codegen.cache` — the on-disk cache (lock, atomic publish, corruption and crash
   handling, read-only fallback), :func:`model_functions`, ``el-tensegrity cache``, ``.casadi`` files.
 
-Export to a user directory joins here.
+* :mod:`~el_tensegrity.codegen.export` — :func:`~el_tensegrity.codegen.export.export` (also
+  ``el_tensegrity.export``): the library, header, sources, ``.casadi`` files and a manifest in a user directory;
+* :mod:`~el_tensegrity.codegen.mjcf` — the robot as a MuJoCo model (MJCF) and the state conversion.
 
 May import: :mod:`el_tensegrity.model` (for the probe point: :mod:`el_tensegrity.params`),
 :mod:`el_tensegrity.io`, :mod:`el_tensegrity.progress`.
