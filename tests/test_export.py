@@ -137,7 +137,8 @@ def test_manifest_parameters_and_motors(exported, prism):
     assert [m["leg"] for m in man["motors"]] == list(prism.topology.leg_labels)
     assert all("closes" in m["sign"] for m in man["motors"])
     x0 = E.read_vector(out / "x0.txt")
-    assert np.array_equal(x0, np.r_[prism.reference_configuration(p), np.zeros(prism.nq)])
+    q0 = prism.reference_configuration(p, face=prism.topology.rest_face)
+    assert np.array_equal(x0, np.r_[q0, np.zeros(prism.nq)]) and abs(q0[2::3].min()) < 1e-12
 
 
 # ---------------------------------------------------------------------------------------------- library

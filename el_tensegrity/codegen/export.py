@@ -9,8 +9,8 @@
         src/el_<key12>_*.c            the generated C; ``cc -O1 -fPIC -shared src/*.c -o lib.so -lm`` rebuilds it
         casadi/<name>.casadi          every exported Function, interpreted (SX, self-contained, ``Function.load``)
         params.toml                   the parameter values (``el_tensegrity.load_toml`` reads them back)
-        p.txt, x0.txt                 the parameter vector p and a state x0 (the reference configuration at rest),
-                                      one number per line, ``# name (unit)`` after it: for C programs
+        p.txt, x0.txt                 the parameter vector p and a state x0 (the reference configuration on the
+                                      rest face, v = 0), one number per line, ``# name (unit)`` after it
 
 The library is *the* library of :func:`~el_tensegrity.codegen.model_functions` (same key, same build, same
 probe against the interpreted Functions), copied out of the cache and checked by its SHA-256, so exporting a
@@ -422,9 +422,11 @@ def _c_export(model, tmp: Path, params, source: str, names, der, jacobians, cach
     layouts = _layouts(model)
     write_text_atomic(tmp / "p.txt", _vector_text(pv, [f"{e['name']} ({e['unit']})" for e in
                                                        _parameter_entries(model, pv)], "parameter vector p"))
-    q0 = model.reference_configuration(pv)
+    face = getattr(model.topology, "rest_face", None)
+    q0 = model.reference_configuration(pv, face=face)  # on the rest face at z = 0 (free space: same shape)
+    x0_text = f"the reference configuration on face {tuple(face) if face else None}, v = 0"
     write_text_atomic(tmp / "x0.txt", _vector_text(np.r_[q0, np.zeros(model.nq)], layouts["x"],
-                                                   "state x0 = [q; v]: the reference configuration at rest"))
+                                                   f"state x0 = [q; v]: {x0_text}"))
     cc, cc_id = K.compiler()
     manifest = {
         "format": EXPORT_FORMAT, "format_version": EXPORT_FORMAT_VERSION, "kind": "c",
@@ -443,7 +445,7 @@ def _c_export(model, tmp: Path, params, source: str, names, der, jacobians, cach
         "motors": _motor_entries(model),
         "state": {"x": "[q; v]", "q": "node coordinates (m): every node's x, y, z in the order of "
                   "layouts.nodes (end nodes, then joints)", "v": "dq/dt (m/s)", "file": "x0.txt",
-                  "x0": "the reference configuration (legs at their rest angle), v = 0"},
+                  "x0": x0_text + " (legs at their rest angle)"},
         "jacobians": bool(jacobians and spec.der),
         "function_names": list(functions),  # library order (the JSON object below is key-sorted)
         "functions": functions,
