@@ -23,6 +23,7 @@ import el_tensegrity as et
 from el_tensegrity.codegen import cache_key
 from el_tensegrity.codegen import export as E
 from el_tensegrity.codegen.key import DEFAULT_DERIVATIVES
+from el_tensegrity.fixtures import perturbed_state
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "c"
@@ -244,10 +245,11 @@ def _check_example(exe, out, model, T, h, tmp_path, seed=1):
     """The example's dynamics, Jacobian, energies and final state against Python, from a random state."""
     man = json.loads((out / "manifest.json").read_text())
     p = E.read_vector(out / "p.txt")
-    rng = np.random.default_rng(seed)
-    x0 = E.read_vector(out / "x0.txt")
-    x0[:model.nq] += rng.normal(scale=0.002, size=model.nq)
-    x0[model.nq:] = rng.normal(scale=0.2, size=model.nq)
+    # a random state on the constraints, the legs pulled off their stops (the reference shape has them at
+    # the rest angle = the stop, where the barrier is steep), the lowest node on the ground
+    q, v = perturbed_state(model, p, seed=seed, scale=0.002, speed=0.2, compress=0.97)
+    q[2::3] -= q[2::3].min()
+    x0 = np.r_[q, v]
     x0_file = tmp_path / "x0_random.txt"
     x0_file.write_text("".join(f"{v:.17g}\n" for v in x0))
     rec = _run_example(exe, out, T, h, x0_file)

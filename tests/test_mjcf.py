@@ -240,3 +240,40 @@ def test_rest_state_on_the_ground_matches_the_statics(mujoco, robot):
     touching = sorted(mm.geom(int(g)).name for c in range(d.ncon) for g in (d.contact.geom1[c], d.contact.geom2[c])
                       if mm.geom(int(g)).name != "ground")
     assert touching == sorted(f"{robot.node_names[i]}_contact" for i in eq.grounded_nodes)
+
+
+@pytest.mark.slow
+def test_drop_onto_the_ground_follows_the_simulation(mujoco, robot):
+    """A 1 cm drop onto the rest face (the statics' equilibrium lifted, no roll springs), 0.3 s: impact,
+    bounce and the structure's oscillation.  MuJoCo (default options) against IDAS on the model (rtol 1e-7):
+    COM height within 2 mm (measured 0.8 mm), node positions within 6 mm (3.0 mm), joint angles within 0.5°
+    (0.26°).  The differences are the contact laws (soft constraint vs Hunt–Crossley, friction μ_s without the
+    Stribeck drop, no Hunt–Crossley damping), so they grow with each impact."""
+    from el_tensegrity.statics.formfind import solve_equilibrium
+
+    params = et.preset("optimal")
+    zero = {k: np.zeros(6) for k in NO_ROLL}
+    eq = solve_equilibrium(params, bc="contact", overrides=zero, model=robot)
+    p = robot.parameters(params, overrides=zero)
+    r = float(robot.layout.unpack(p)["bar_radius"][0])
+    q0 = (eq.q.reshape(-1, 3) + [0.0, 0.0, 0.01]).ravel()
+    t = np.linspace(0.0, 0.3, 31)
+    tr = integrate(robot, np.r_[q0, np.zeros(robot.nq)], p, t, rtol=1e-7, atol=1e-9)
+    mm, d, _ = _load(mujoco, robot, p, (q0.reshape(-1, 3) + [0.0, 0.0, r]).ravel())
+    names = [mm.site(i).name for i in range(mm.nsite)]
+
+    def com_z(q):
+        return float(robot["com"](q, 0 * q, p)[0][2])
+
+    worst = {"com": 0.0, "node": 0.0, "alpha": 0.0}
+    for k in range(1, t.size):
+        while d.time < t[k] - 1e-12:
+            mujoco.mj_step(mm, d)
+        q = (X.q_from_sites(robot, names, d.site_xpos).reshape(-1, 3) - [0.0, 0.0, r]).ravel()
+        ours = tr.x[k, :robot.nq]
+        worst["com"] = max(worst["com"], abs(com_z(q) - com_z(ours)))
+        worst["node"] = max(worst["node"], float(np.max(np.abs(q - ours))))
+        da = robot["joint_angles"](q, p).full().ravel() - robot["joint_angles"](ours, p).full().ravel()
+        worst["alpha"] = max(worst["alpha"], float(np.degrees(np.max(np.abs(da)))))
+    assert com_z(tr.x[10, :robot.nq]) < com_z(q0) - 0.005  # it did fall and hit the ground
+    assert worst["com"] < 2e-3 and worst["node"] < 6e-3 and worst["alpha"] < 0.5, worst
