@@ -12,7 +12,8 @@ Mapping (docs/export.md has the table and what differs)
   mass model: the uniform half-rod (``leg_bar_mass/2``, plus ``attached_mass/2`` when
   ``attached_uniform = 1``) and the point mass ``attached_mass/2`` at ``attached_offset`` from the joint, so
   mass, centre of mass and the inertia across the bar equal the model's.  About its own axis a thin rod
-  has no inertia; MuJoCo needs some, so the bar gets a solid cylinder's ``½ m r²`` (``bar_radius``).
+  has no inertia; MuJoCo needs some, so the bar gets a solid cylinder's ``½ m r²`` (``bar_radius``) times
+  ``axial_inertia_scale``.
   A **bar** (rigid member) is one body with a free joint.
 * **joint** ``leg<k>``: a hinge at the joint node about ``n = (n_J − n_i) × (n_j − n_J)`` (the bend plane's
   normal), so ``θ = α₀ − α`` (α₀ the interior angle at ``qpos0``; positive θ closes the joint, as a positive
@@ -23,7 +24,10 @@ Mapping (docs/export.md has the table and what differs)
 * **cable** ``c<i>-<j>``: a spatial tendon between the sites of its end nodes with ``stiffness = k``,
   ``damping = c`` and ``springlength = "0 l₀"``: MuJoCo's spring dead band, so the spring force is zero
   while the length is below ``l₀`` and ``k (l − l₀)`` (pulling) above it — the tension-only law of eq 2.2.
-  (MuJoCo's tendon damping acts also while the cable is slack; here it acts only while taut.)
+  MuJoCo ≥ 4.1 treats such a tendon as a *cable*: spring S and damper D combine into the pull-only tension
+  ``S (1 + D/√(S² + D²))``, which is this project's ``S + D`` (damping only while taut) to first order in
+  D/S (older MuJoCo applied the damping also while slack).  A model built with ``cable_law="smooth"`` is
+  exported with this exact switch.
 * **ground** (``model.ground``): a plane at z = 0 touched by a sphere of ``contact_radius`` at every node
   (end nodes and joints, the model's contact points); friction ``μ_s``; ``solref`` from the Hunt–Crossley
   stiffness linearised at the static load, critically damped (:func:`contact_solref`).  **Member contact**
