@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import el_tensegrity as et
+from el_tensegrity.params.layout import ENTRY_KINDS
 from el_tensegrity.codegen import cache_key
 from el_tensegrity.codegen import export as E
 from el_tensegrity.codegen.key import DEFAULT_DERIVATIVES
@@ -132,7 +133,7 @@ def test_manifest_parameters_and_motors(exported, prism):
     assert [e["name"] for e in entries] == prism.layout.names() == man["layouts"]["p"]
     assert np.array_equal([e["value"] for e in entries], p)
     assert np.array_equal(E.read_vector(out / "p.txt"), p)  # 17 digits: read back exactly
-    assert all(e["unit"] and e["kind"] in ("design", "physics", "contact", "numerics") for e in entries)
+    assert all(e["unit"] and e["kind"] in ENTRY_KINDS for e in entries)
     assert man["parameters"]["source"] == "preset optimal"
     assert et.load_toml(out / "params.toml") == et.preset("optimal")
     assert [m["leg"] for m in man["motors"]] == list(prism.topology.leg_labels)
