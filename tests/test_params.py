@@ -39,7 +39,7 @@ CHOICE = [name for name, rule in FIELD_RULES.items() if rule.kind == "choice"]
 
 def test_rule_table_covers_every_field():
     assert list(FIELD_RULES) == [f.name for f in dataclasses.fields(Params)]
-    assert len(FIELD_RULES) == 34
+    assert len(FIELD_RULES) == 39
     for name, rule in FIELD_RULES.items():
         assert rule.doc, name
         assert rule.kind == "choice" or rule.unit, name
@@ -70,6 +70,11 @@ SPEC = {
     "limit_energy_J": (0.01, "> 0", "J"),
     "motor_torque_Nm": (50.0, ">= 0", "N·m"),
     "motor_torque_limit_Nm": (50.0, "> 0", "N·m"),
+    "motor_actuator": ("winding", "one of 'winding', 'bidirectional'", ""),
+    "motor_envelope": ("envelope", "one of 'envelope', 'ideal'", ""),
+    "motor_stall_torque_Nm": (361.0, "> 0", "N·m"),
+    "motor_no_load_speed_rad_s": (3.466, "> 0", "rad/s"),
+    "motor_power_limit_W": (136.0, "> 0", "W"),
     "gravity_m_s2": (9.81, ">= 0", "m/s^2"),
     "ground_stiffness": (4.0e6, "> 0", "N/m^ground_exponent"),
     "ground_exponent": (1.5, ">= 1", "-"),

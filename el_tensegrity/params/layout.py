@@ -71,6 +71,9 @@ ENTRY_TAGS = {
     "stabilisation_rate": "numerics",
     "motor_torque": "actuator",
     "motor_torque_limit": "actuator",
+    "motor_stall_torque": "actuator",
+    "motor_no_load_speed": "actuator",
+    "motor_power_limit": "actuator",
 }
 
 
@@ -193,6 +196,9 @@ def make_layout(topology: Topology) -> ParameterLayout:
         ("stabilisation_rate", 1, "1/s (Baumgarte rate of the rigid-rod constraints)"),
         ("motor_torque", 1, "N m (actuator: nominal jump torque)"),
         ("motor_torque_limit", 1, "N m (actuator: |torque| limit of every motor)"),
+        ("motor_stall_torque", 1, "N m (actuator envelope: stall torque of the torque-speed line)"),
+        ("motor_no_load_speed", 1, "rad/s (actuator envelope: no-load speed of the torque-speed line)"),
+        ("motor_power_limit", 1, "W (actuator envelope: |torque * joint speed| bound)"),
     ))
 
 
@@ -252,6 +258,9 @@ def parameter_vector(params, topology: Topology, overrides: dict | None = None,
                                else stabilisation_rate),
         "motor_torque": params.motor_torque_Nm,
         "motor_torque_limit": params.motor_torque_limit_Nm,
+        "motor_stall_torque": params.motor_stall_torque_Nm,
+        "motor_no_load_speed": params.motor_no_load_speed_rad_s,
+        "motor_power_limit": params.motor_power_limit_W,
     }
     for k, v in (overrides or {}).items():
         if k not in values:

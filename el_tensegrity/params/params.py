@@ -219,6 +219,8 @@ _REF21 = "report table 2.1"
 _GROUND = "this project (the report bounds z >= 0 by integrator limits, sec. 3.1.3)"
 _FRICTION = "report sec. 3.1.3, eq. 3.3-3.6"
 _MEMBER = "this project; not in the report"
+_MOTOR = ("datasheet of a 24 V brushless-DC gear-motor with a ~500:1 gear head (0.855 kg; "
+          "44.7 N·m at 29.0 rpm, 33.1 rpm no load), docs/ocp.md")
 
 
 @dataclass(frozen=True)
@@ -321,7 +323,23 @@ class Params:
         50.0, "N·m", "motor torque tau_m used to compress a leg; also "
         "<= motor_torque_limit_Nm", _REF21, ge=0)
     motor_torque_limit_Nm: float = _param(
-        50.0, "N·m", "actuator torque limit (+/-)", _REF21, gt=0)
+        50.0, "N·m", "actuator torque limit tau_max: 0 <= tau <= tau_max ('winding') or "
+        "|tau| <= tau_max ('bidirectional')", _REF21, gt=0)
+    motor_actuator: str = _param(
+        "winding", "", "'winding': the report's cam-and-winder, 0 <= tau <= tau_max (closes the joint or "
+        "brakes its opening, never pushes it open); 'bidirectional': |tau| <= tau_max",
+        "report sec. 1.1 (cam, motor, gearbox)", choices=("winding", "bidirectional"))
+    motor_envelope: str = _param(
+        "envelope", "", "'envelope': the DC gear-motor envelope holds at every instant (torque-speed line "
+        "in the driving quadrant, |tau*omega| <= motor_power_limit_W); 'ideal': only the torque bounds",
+        _MOTOR, choices=("envelope", "ideal"))
+    motor_stall_torque_Nm: float = _param(
+        361.0, "N·m", "stall torque tau_stall of the torque-speed line |tau| <= tau_stall*(1 - |omega|/omega_0) "
+        "in the driving quadrant (tau*omega closing the way tau turns; omega the joint speed)", _MOTOR, gt=0)
+    motor_no_load_speed_rad_s: float = _param(
+        3.466, "rad/s", "no-load output speed omega_0 of the torque-speed line (33.1 rpm)", _MOTOR, gt=0)
+    motor_power_limit_W: float = _param(
+        136.0, "W", "mechanical power bound |tau*omega| <= P_max (driving and braking)", _MOTOR, gt=0)
     # -- environment / ground contact ------------------------------------------
     gravity_m_s2: float = _param(
         9.81, "m/s^2", "gravitational acceleration along -z (0 allowed for tests)",
@@ -504,6 +522,11 @@ class Params:
             "joint_limits_deg": (self.joint_min_deg, self.joint_max_deg),
             "motor_torque_Nm": self.motor_torque_Nm,
             "motor_torque_limit_Nm": self.motor_torque_limit_Nm,
+            "motor_actuator": self.motor_actuator,
+            "motor_envelope": self.motor_envelope,
+            "motor_stall_torque_Nm": self.motor_stall_torque_Nm,
+            "motor_no_load_speed_rad_s": self.motor_no_load_speed_rad_s,
+            "motor_power_limit_W": self.motor_power_limit_W,
             "gravity_m_s2": self.gravity_m_s2,
             "friction_mu_s": self.friction_mu_s,
             "friction_mu_k": self.friction_mu_k,

@@ -1,0 +1,107 @@
+r"""Transcriptions of a :class:`~el_tensegrity.ocp.problem.JumpOCP` into an :class:`~el_tensegrity.ocp.nlp.NLP`.
+
+Both integrate the same stages with the same integrator Functions (:func:`el_tensegrity.sim.integrator`,
+compiled model, one IDAS call per knot interval), so they describe the same problem:
+
+* **single shooting** (:func:`single_shooting`) — decision vector ``z`` only; the stages are chained in
+  one graph.  Few variables (10–30), every constraint row a function of all of them: the Jacobian comes from
+  one IDAS run with ``n_z`` forward-sensitivity directions.
+* **multiple shooting** (:func:`multiple_shooting`) — ``z`` and the state at the start of every stage but
+  the first, ``x_s = D ξ_s`` (``D`` = 0.1 m on positions, 1 m/s on velocities, so that ``ξ`` is O(1)), with
+  the continuity rows ``(x_end,s − x_{s+1})/D = 0`` (group ``continuity``).  Consecutive stages with the same
+  structure are evaluated together by ``Function.map(n, "thread", threads)``: in parallel on the cores.
+  The extra variables make each Jacobian cost ``n_z + nx·(S−1)`` sensitivity directions — the price of a
+  better-conditioned problem.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .constraints import ConstraintSet
+from .nlp import NLP
+from .problem import JumpOCP, StageOutput
+
+__all__ = ["single_shooting", "multiple_shooting", "TRANSCRIPTIONS", "Transcription"]
+
+TRANSCRIPTIONS = ("single", "multiple")
+
+
+class Transcription:
+    """An NLP of a JumpOCP with the maps between its variables ``x`` and the profile's ``z``."""
+
+    def __init__(self, ocp: JumpOCP, nlp: NLP, kind: str, n_z: int, state_scale=None, n_stage_states: int = 0):
+        self.ocp, self.nlp, self.kind, self.n_z = ocp, nlp, kind, n_z
+        self.state_scale = state_scale
+        self.n_stage_states = n_stage_states
+
+    def z_of(self, x) -> np.ndarray:
+        return np.asarray(x, float).ravel()[:self.n_z]
+
+    def initial_guess(self, z0, par=None) -> np.ndarray:
+        """``x`` from a profile ``z0`` (multiple shooting: the stage start states of the simulated ``z0``)."""
+        z0 = np.asarray(z0, float).ravel()
+        if self.kind == "single":
+            return z0.copy()
+        par = self.ocp.par if par is None else par
+        starts = self.ocp.outputs_function()(z0, par)[-1].full()  # nx × S (the last output: stage_starts)
+        xi = (starts[:, 1:] / self.state_scale[:, None]).T.ravel()
+        return np.r_[z0, xi]
+
+
+def single_shooting(ocp: JumpOCP, sensitivities: str = "forward") -> Transcription:
+    """Single shooting of ``ocp``: ``min −J(z)`` over the profile only."""
+    z, par, J, cs, _ = ocp.single_shooting_graph()
+    lbz, ubz = ocp.bounds()
+    nlp = NLP(f"jump_ss_{ocp.phase}", z, par, -J, cs, lbz, ubz, sensitivities, ocp.profile.names())
+    return Transcription(ocp, nlp, "single", ocp.profile.n_z)
+
+
+def multiple_shooting(ocp: JumpOCP, threads: int = 2, sensitivities: str = "forward") -> Transcription:
+    """Multiple shooting of ``ocp`` over its stages (see the module docstring)."""
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ValueError(f"threads = {threads!r} is not allowed: an integer >= 1")
+    stages = ocp.profile.stages
+    S, nx, nq = len(stages), ocp.nx, ocp.model.nq
+    if S < 2:
+        raise ValueError("multiple shooting needs at least two stages (see JumpProfile)")
+    z, par = ocp.symbols()
+    x0, com_rest, p = ocp.unpack_par(par)
+    D = np.r_[np.full(nq, 0.1), np.full(nx - nq, 1.0)]
+    xi = [ca.MX.sym(f"xi_{s}", nx) for s in range(1, S)]
+    starts = [x0] + [ca.DM(D) * v for v in xi]
+    times = ocp.stage_times(z)
+    # evaluate runs of consecutive stages with the same integrator together, mapped over threads
+    outs: list[StageOutput | None] = [None] * S
+    s = 0
+    while s < S:
+        e = s
+        while e + 1 < S and stages[e + 1].intervals == stages[s].intervals:
+            e += 1
+        F = ocp.stage_function(stages[s].intervals)
+        _, W = ocp._stage_fns[stages[s].intervals]
+        n = e - s + 1
+        Us = [ocp.stage_torques(z, p, stages[k]) for k in range(s, e + 1)]
+        Fm = F.map(n, "thread", min(threads, n)) if n > 1 else F
+        res = Fm(x0=ca.horzcat(*starts[s:e + 1]), u=ca.horzcat(*Us), p=p, T=ca.horzcat(*times[s:e + 1]))
+        N = res["x"].shape[1] // n
+        for j, k in enumerate(range(s, e + 1)):
+            X = res["x"][:, j * N:(j + 1) * N]
+            outs[k] = StageOutput(X, ca.mtimes(Us[j], ca.DM(W.T)), res["xf"][:, j],
+                                  res["dissipated"][:, (j + 1) * N - 1], res["motor_work"][:, (j + 1) * N - 1])
+        s = e + 1
+    cs = ConstraintSet()
+    for k in range(S - 1):
+        cs.add("continuity", (outs[k].xf - starts[k + 1]) / ca.DM(D), 0.0, 0.0)
+    for so in outs:
+        ocp.path_rows(cs, so, p)
+    J, h, d, flight = ocp.terminal(outs[-1].xf, x0, com_rest, p)
+    ocp.terminal_rows(cs, outs[-1].xf, p, flight)
+    x = ca.vertcat(z, *xi)
+    lbz, ubz = ocp.bounds()
+    lbx = np.r_[lbz, np.full(nx * (S - 1), -np.inf)]
+    ubx = np.r_[ubz, np.full(nx * (S - 1), np.inf)]
+    names = ocp.profile.names() + [f"x_stage{s}[{i}]/scale" for s in range(1, S) for i in range(nx)]
+    nlp = NLP(f"jump_ms_{ocp.phase}", x, par, -J, cs, lbx, ubx, sensitivities, names)
+    return Transcription(ocp, nlp, "multiple", ocp.profile.n_z, D, S - 1)
