@@ -9,7 +9,7 @@ The package is layered; each subpackage imports only the ones above it in this l
 5. :mod:`~el_tensegrity.control` — torque profiles and controllers;
 6. :mod:`~el_tensegrity.sim` — integrators, events, simulation, power balance;
 7. :mod:`~el_tensegrity.statics` — form finding and its certificate;
-8. :mod:`~el_tensegrity.scenarios` — rest, drop, standard and release jumps;
+8. :mod:`~el_tensegrity.scenarios` — rest, drop, standard and release jumps (:func:`jump`, the main job);
 9. :mod:`~el_tensegrity.studies` — sweeps and sensitivities;
 
 beside them :mod:`~el_tensegrity.io` (atomic files), :mod:`~el_tensegrity.plotting` (matplotlib, imported
@@ -23,3 +23,4 @@ from .params import Params, ParameterError, preset, load_toml, save_toml  # noqa
 from .topology import Topology, TopologyError, icosahedron, prism  # noqa: F401,E402
 from .model import Model, build_model  # noqa: F401,E402
 from .codegen.export import export  # noqa: F401,E402
+from .scenarios.jump import jump  # noqa: F401,E402

@@ -28,9 +28,11 @@ import weakref
 import numpy as np
 
 from ..control.actuation import PiecewiseLinear
+from ..model import ENERGY_TERMS
 from ..model.dissipation import STRUCTURAL_DAMPING
 from ..sim.simulate import SimulationResult, simulate
 from ..topology import DEFAULT_FACE
+from .metrics import MIN_FLIGHT_S, jump_metrics as flight_metrics
 
 __all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
            "jump_actuation", "DEFAULT_FACE"]
@@ -131,34 +133,32 @@ def jump_actuation(model, face=DEFAULT_FACE, torque: float | None = None, ramp: 
     return PiecewiseLinear([0.0, ramp, t_rel, t_rel], U), t_rel
 
 
-def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float, t_release: float) -> dict:
-    """Scenario figures from a jump result (heights in m, times in s, energies in J)."""
-    ev = {k: res.event(k) for k in ("take-off", "apex", "touch-down")}
-    to, ap, td = ev["take-off"], ev["apex"], ev["touch-down"]
-    zmin = res.q[:, 2::3].min(axis=1)
-    if to is not None:
-        t_end = td["t"] if td is not None else res.t[-1]
-        fl = (res.t >= to["t"]) & (res.t <= t_end)
-        clearance = float(zmin[fl].max()) if fl.any() else 0.0
-    else:
-        clearance = 0.0
-    apex_z = ap["com_z"] if ap is not None else float(res.com[:, 2].max())
-    return {
-        "rest_com_height_m": float(rest_com_z),
-        "apex_com_height_m": float(apex_z),
-        "apex_rise_m": float(apex_z - rest_com_z),
-        "clearance_m": clearance,
-        "flight_time_s": float(td["t"] - to["t"]) if (to is not None and td is not None) else 0.0,
-        "took_off": to is not None,
-        "release_time_s": float(t_release),
-        "events": [{"kind": e["kind"], "t_s": e["t"], "com_z_m": e["com_z"]} for e in res.events],
+def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float | None, t_release: float, *,
+                 x_rest=None, min_flight: float = MIN_FLIGHT_S, static_estimate: dict | None = None) -> dict:
+    """Scenario figures from a jump result (heights in m, times in s, energies in J): the one-flight
+    metrics of :func:`el_tensegrity.scenarios.metrics.jump_metrics` plus the run's power balance and cost.
+
+    ``x_rest``: the rest state with zero torque when the run does not start there (the release jump); the
+    rest COM height and the stored energy are measured from it (else from the first sample, or
+    ``rest_com_z``)."""
+    nq = model.nq
+    x_ref = res.x[0] if x_rest is None else np.asarray(x_rest, float)
+    com, _, mass = model["com"](x_ref[:nq], x_ref[nq:], pv)
+    rest_energy = None
+    if x_rest is not None:
+        e = model["energy"](x_ref[:nq], x_ref[nq:], pv)
+        rest_energy = {k: float(v) for k, v in zip(list(ENERGY_TERMS) + ["total"], e)}
+        rest_com_z = float(com[2])
+    g = float(model.layout.unpack(pv)["gravity"][0])
+    m = flight_metrics(res, gravity=g, mass_kg=float(mass), t_release=t_release, rest_com_height=rest_com_z,
+                       rest_energy=rest_energy, min_flight=min_flight, static_estimate=static_estimate)
+    m.update({
         "power_balance_residual_J": res.power_balance_residual_J,
         "power_balance_relative": res.power_balance_relative,
-        "energy_dissipated_J": {k: float(v[-1]) for k, v in res.dissipated.items()},
-        "motor_work_J": float(res.motor_work[-1].sum()),
         "n_steps": res.stats.get("n_steps"),
         "sim_wall_time_s": res.wall_time_s,
-    }
+    })
+    return m
 
 
 def standard_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, *, mode: str = "compiled",
@@ -189,7 +189,7 @@ def release_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, 
     rest_z = float(model.functions["com"](x_rest0[:model.nq], x_rest0[model.nq:], pv)[0][2])
     x0 = rest_state(model, pv, face, torque, mode=mode, progress=progress)
     res = simulate(model, pv, x0, None, (0.0, duration), mode=mode, rtol=rtol, atol=atol, progress=progress, **kw)
-    m = jump_metrics(model, pv, res, rest_z, 0.0)
+    m = jump_metrics(model, pv, res, rest_z, 0.0, x_rest=x_rest0)
     m.update({"scenario": "release-jump", "torque_Nm": float(torque), "face": list(face),
               "compressed_com_height_m": float(res.com[0, 2]), "wall_time_s": time.perf_counter() - t_wall})
     return res, m
