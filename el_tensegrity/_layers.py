@@ -27,6 +27,7 @@ LAYERS: tuple[tuple[str, int, str], ...] = (
     ("studies", 9, "sweeps, sensitivities, executors"),
     ("ocp", 10, "torque-profile optimal control"),
     ("plotting", 11, "matplotlib figures"),
+    ("animation", 11, "animations and still frames of a jump"),
     ("cli", 12, "el-tensegrity command line"),
 )
 

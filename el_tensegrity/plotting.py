@@ -7,7 +7,20 @@ import math
 
 import numpy as np
 
-__all__ = ["plot_structure", "plot_jump", "plot_sweep", "save_figure_atomic"]
+__all__ = ["plot_structure", "plot_jump", "plot_jump_summary", "plot_sweep", "save_figure_atomic", "LEG_STYLES",
+           "leg_style"]
+
+#: One (colour, line style, width) per leg, repeated cyclically: distinct colours *and* dash patterns with
+#: decreasing widths, so the two legs of a symmetric pair (identical curves) both stay visible.
+LEG_STYLES = (("tab:red", "-", 2.6), ("tab:orange", (0, (6, 2)), 2.2), ("tab:green", "-.", 1.9),
+              ("tab:purple", (0, (1, 1.5)), 1.8), ("tab:brown", (0, (8, 2, 1, 2, 1, 2)), 1.5),
+              ("tab:blue", (0, (3, 1.2)), 1.2))
+
+
+def leg_style(k: int) -> dict:
+    """Matplotlib line keywords of leg ``k`` (see :data:`LEG_STYLES`)."""
+    c, ls, lw = LEG_STYLES[k % len(LEG_STYLES)]
+    return {"color": c, "ls": ls, "lw": lw}
 
 
 def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | None = None, ground: bool = False):
@@ -65,9 +78,9 @@ def save_figure_atomic(fig, path, dpi: int = 130, bbox_inches: str | None = "tig
         fig.savefig(tmp, dpi=dpi, bbox_inches=bbox_inches)
 
 
-def plot_jump(res, metrics, path) -> None:
-    """A simulated jump: COM and lowest-node height vs time with the events marked, and the joint angles;
-    written atomically as a PNG."""
+def plot_jump(res, metrics, path, leg_labels=None) -> None:
+    """A simulated jump: COM and lowest-node height vs time with the events marked, and the joint angles
+    (labelled with ``leg_labels``, e.g. ``topology.leg_labels``); written atomically as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -88,7 +101,8 @@ def plot_jump(res, metrics, path) -> None:
     a1.legend(fontsize=8, loc="upper right")
     a1.grid(alpha=0.3)
     for k in range(res.joint_angles.shape[1]):
-        a2.plot(res.t, np.degrees(res.joint_angles[:, k]), lw=1, label=f"leg {k + 1}")
+        lab = leg_labels[k] if leg_labels else str(k + 1)
+        a2.plot(res.t, np.degrees(res.joint_angles[:, k]), **leg_style(k), label=f"leg {lab}")
     a2.set_ylabel("joint angle α (deg)")
     a2.set_xlabel("time (s)")
     a2.legend(fontsize=7, ncol=6, loc="lower right")
@@ -148,6 +162,160 @@ def plot_sweep(result, path, metrics, title: str | None = None):
     fig.tight_layout()
     try:
         save_figure_atomic(fig, path, dpi=110, bbox_inches=None)
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+#: Rows of the energy-budget bars of :func:`plot_jump_summary`: (label, how to get the value from a budget).
+_BUDGET_ROWS = (
+    ("motor work W", lambda b: b["motor_work_J"]),
+    ("Δ elastic (springs, cables, barrier, roll)",
+     lambda b: sum(b["delta_energy_J"].get(k, 0.0) for k in ("torsion", "cable", "barrier", "roll"))),
+    ("Δ gravity", lambda b: b["delta_energy_J"]["gravity"]),
+    ("Δ kinetic: COM translation", lambda b: b["delta_energy_J"]["kinetic_com"]),
+    ("Δ kinetic: rotation + vibration", lambda b: b["delta_energy_J"]["kinetic_internal"]),
+    ("dissipated: cables", lambda b: b["dissipated_J"].get("cable_damping", 0.0)),
+    ("dissipated: joints + roll", lambda b: b["dissipated_J"].get("joint_damping", 0.0)
+     + b["dissipated_J"].get("roll_damping", 0.0)),
+    ("dissipated: ground damping", lambda b: b["dissipated_J"].get("ground_damping", 0.0)),
+    ("dissipated: friction", lambda b: b["dissipated_J"].get("friction", 0.0)),
+    ("dissipated: member contact", lambda b: b["dissipated_J"].get("member_damping", 0.0)),
+)
+
+
+def plot_jump_summary(traj, path, title: str | None = None):
+    """The jump on one PNG (written atomically; returns the path), from a
+    :class:`~el_tensegrity.scenarios.JumpTrajectory`:
+
+    * left, against time: COM and lowest-node heights (the flight shaded, bounces marked, the events), the
+      joint angle and the motor torque of every leg (labelled with the topology's leg labels, one colour and
+      dash pattern per leg so the two legs of a symmetric pair — identical curves — both show);
+    * right: the energies against time (motor work, elastic, gravity, kinetic of the COM and the rest,
+      dissipated, relative to the start), and the energy budget up to take-off and up to the apex
+      (the :func:`~el_tensegrity.scenarios.metrics.energy_budget` of the run)."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(traj.t, float)
+    m = traj.metrics
+    pr = traj.meta.get("protocol", {})
+    fig = plt.figure(figsize=(14, 9.5))
+    gs = fig.add_gridspec(3, 2, width_ratios=(1.25, 1.0), hspace=0.28, wspace=0.22)
+    a1 = fig.add_subplot(gs[0, 0])
+    a2 = fig.add_subplot(gs[1, 0], sharex=a1)
+    a3 = fig.add_subplot(gs[2, 0], sharex=a1)
+    b1 = fig.add_subplot(gs[0:2, 1])
+    b2 = fig.add_subplot(gs[2, 1])
+
+    # heights
+    zmin = np.asarray(traj.q)[:, 2::3].min(axis=1)
+    if traj.joints.size:
+        zmin = np.minimum(zmin, np.asarray(traj.joints)[:, :, 2].min(axis=1))
+    a1.plot(t, traj.com[:, 2] * 100, "k-", lw=1.4, label="COM height")
+    a1.plot(t, zmin * 100, "-", color="tab:blue", lw=0.9, label="lowest point")
+    rest = m.get("rest_com_height_m")
+    if rest is not None:
+        a1.axhline(rest * 100, color="0.5", lw=0.8, ls=":", label="COM at rest")
+    if m.get("took_off"):
+        t_a = m["take_off_time_s"] if m["take_off_time_s"] is not None else t[0]
+        t_b = m["touch_down_time_s"] if m["touch_down_time_s"] is not None else t[-1]
+        a1.axvspan(t_a, t_b, color="tab:green", alpha=0.12, label=f"flight {t_b - t_a:.3f} s")
+        a1.plot([m["apex_time_s"]], [m["apex_com_height_m"] * 100], "v", color="tab:red",
+                label=f"apex: rise {m['apex_rise_m'] * 100:.1f} cm")
+        a1.plot([m["clearance_time_s"]], [m["clearance_m"] * 100], "^", color="tab:blue",
+                label=f"clearance {m['clearance_m'] * 100:.1f} cm")
+    for i, b in enumerate(m.get("bounces") or []):
+        a1.axvline(b["t_start"], color="tab:orange", lw=0.8, ls="--", label="bounce" if i == 0 else None)
+    for i, h in enumerate(m.get("hops") or []):
+        te = h["t_end"] if h["t_end"] is not None else t[-1]
+        a1.axvspan(h["t_start"], te, color="0.6", alpha=0.15, label="later hop" if i == 0 else None)
+    if pr.get("release_time_s"):
+        for ax in (a1, a2, a3):
+            ax.axvline(pr["release_time_s"], color="0.3", lw=0.8, ls="-.")
+        a1.text(pr["release_time_s"], 0.5, " release", fontsize=7, va="bottom",
+                transform=a1.get_xaxis_transform())
+    est = (m.get("static_estimate") or {}).get("h_estimate_m")
+    if est is not None:
+        a1.text(0.01, 0.97, f"static estimate eq 2.19: h = {est * 100:.0f} cm (off scale); simulated / static "
+                f"= {m.get('apex_rise_over_static', float('nan')):.3f}", transform=a1.transAxes, fontsize=7.5,
+                va="top")
+    a1.set_ylabel("height (cm)")
+    a1.legend(fontsize=7, loc="center left", ncol=2)
+    a1.grid(alpha=0.3)
+    # joint angles and torques of every leg
+    labels = traj.leg_labels
+    for k in range(traj.joint_angles.shape[1]):
+        a2.plot(t, np.degrees(traj.joint_angles[:, k]), **leg_style(k), label=f"leg {labels[k]}")
+    a2.set_ylabel("joint angle α (deg)")
+    a2.legend(fontsize=7, ncol=3, loc="lower right")
+    a2.grid(alpha=0.3)
+    u = np.asarray(traj.u, float)
+    for k in range(u.shape[1]):
+        a3.plot(t, u[:, k], **leg_style(k), label=f"leg {labels[k]}")
+    a3.set_ylabel("motor torque (N·m)")
+    a3.set_xlabel("time (s)")
+    a3.legend(fontsize=7, ncol=3, loc="upper left")
+    a3.grid(alpha=0.3)
+
+    # energies against time, relative to the start of the run
+    E = traj.energy
+    d0 = lambda y: np.asarray(y, float) - float(np.asarray(y, float)[0])  # noqa: E731
+    W = d0(np.asarray(traj.motor_work).sum(axis=1))
+    elastic = sum(d0(E[k]) for k in ("torsion", "cable", "barrier", "roll") if k in E)
+    mass = m.get("mass_kg")
+    vg = np.asarray(traj.com_vel, float)
+    ke_com = 0.5 * mass * np.einsum("ij,ij->i", vg, vg) if mass else None
+    D = sum(d0(v) for v in traj.dissipated.values())
+    b1.plot(t, W, "k-", lw=2.0, label="motor work W")
+    b1.plot(t, elastic, "-", color="tab:purple", lw=1.4, label="Δ elastic (springs, cables, barrier, roll)")
+    b1.plot(t, d0(E["gravity"]), "-", color="tab:brown", lw=1.2, label="Δ gravity")
+    if ke_com is not None:
+        b1.plot(t, ke_com - ke_com[0], "-", color="tab:red", lw=1.2, label="kinetic: COM translation ½ m v_G²")
+        b1.plot(t, d0(E["kinetic"]) - (ke_com - ke_com[0]), "-", color="tab:orange", lw=1.0,
+                label="kinetic: rotation + vibration")
+    b1.plot(t, D, "-", color="tab:gray", lw=1.6, label="dissipated (all mechanisms)")
+    for mech, y in traj.dissipated.items():
+        if float(np.asarray(y)[-1]) > 0.02 * max(float(D[-1]), 1e-12):
+            b1.plot(t, d0(y), ":", lw=1.0, label=f"  dissipated: {mech.replace('_', ' ')}")
+    b1.plot(t, -np.asarray(traj.power_residual) * 1e3, "-", color="tab:cyan", lw=0.8,
+            label="power-balance residual × 1000")
+    b1.set_ylabel("energy since t = 0 (J)")
+    b1.set_xlabel("time (s)")
+    b1.grid(alpha=0.3)
+    b1.legend(fontsize=7, loc="upper left")
+    b1.set_title("where the energy goes", fontsize=10)
+    # the budget bars
+    bud = m.get("budget") or {}
+    wins = [(k, lab) for k, lab in (("take_off", "to take-off"), ("apex", "to apex")) if k in bud]
+    if wins:
+        y = np.arange(len(_BUDGET_ROWS))
+        h = 0.8 / len(wins)
+        for i, (k, lab) in enumerate(wins):
+            vals = [get(bud[k]) for _, get in _BUDGET_ROWS]
+            b2.barh(y + (i - (len(wins) - 1) / 2) * h, vals, height=h, label=f"{lab} ({bud[k]['t_s']:.3f} s)",
+                    color=("tab:blue", "tab:red")[i % 2], alpha=0.8)
+        b2.set_yticks(y, [lab for lab, _ in _BUDGET_ROWS], fontsize=7)
+        b2.invert_yaxis()
+        b2.axvline(0, color="k", lw=0.6)
+        b2.set_xlabel("J (from t = 0)")
+        b2.legend(fontsize=7, loc="lower right")
+        b2.grid(alpha=0.3, axis="x")
+    else:
+        b2.axis("off")
+    kind = {"standard": "standard jump", "release": "release jump", "profile": "torque-profile jump"}.get(
+        pr.get("kind"), "jump")
+    head = title or (f"{kind}: τ = {pr.get('torque_Nm', float('nan')):.4g} N·m on legs "
+                     f"{', '.join(pr.get('jumping_leg_labels', []))}, face {{{', '.join(pr.get('face_labels', []))}}}"
+                     + (f" — apex rise {m['apex_rise_m'] * 100:.1f} cm, clearance {m['clearance_m'] * 100:.1f} cm, "
+                        f"flight {m['flight_time_s']:.3f} s" if m.get("took_off") and m.get("flight_time_s") else ""))
+    fig.suptitle(head, fontsize=11)
+    try:
+        save_figure_atomic(fig, path, dpi=110, bbox_inches="tight")
     finally:
         plt.close(fig)
     return Path(path)

@@ -533,13 +533,14 @@ def format_jump_table(s: dict) -> str:
         apex_note = f"COM {m['apex_com_height_m'] * 100:.2f} cm at {m['apex_time_s']:.4f} s (rest " \
                     f"{m['rest_com_height_m'] * 100:.2f} cm)"
         if not m["apex_reached"]:
-            apex_note += "; predicted: the run ended before the apex"
+            apex_note += ("; the COM still rose at touch-down" if m["landed"] else
+                          "; predicted: the run ended before the apex")
         row("apex COM rise above rest", _cm(m["apex_rise_m"]), apex_note)
         row("max clearance of the lowest point", _cm(m["clearance_m"]), f"at {m['clearance_time_s']:.4f} s")
         row("horizontal COM distance at apex", _cm(m["distance_apex_m"]))
         if m["landed"]:
             row("horizontal COM distance at landing", _cm(m["distance_landing_m"]),
-                f"heading {m['heading_deg']:.1f}°")
+                f"heading {m['heading_deg']:.1f}° (world frame, from +x towards +y)")
             to = "start" if m["take_off_time_s"] is None else f"{m['take_off_time_s']:.4f} s"
             row("flight time", f"{m['flight_time_s']:.3f} s", f"take-off {to} → touch-down {m['touch_down_time_s']:.4f} s")
         else:
@@ -548,8 +549,7 @@ def format_jump_table(s: dict) -> str:
         v = m["take_off_velocity_m_s"]
         hd = "" if m["take_off_heading_deg"] is None else f", heading {m['take_off_heading_deg']:.1f}°"
         row("take-off velocity (COM)", f"{m['take_off_speed_m_s']:.3f} m/s",
-            f"{m['take_off_angle_deg']:.1f}° above horizontal{hd}; (vx, vy, vz) = "
-            f"({v[0]:.3f}, {v[1]:.3f}, {v[2]:.3f}) m/s")
+            f"{m['take_off_angle_deg']:.1f}° above horizontal{hd} (v = {v[0]:.3f}, {v[1]:.3f}, {v[2]:.3f} m/s)")
     if "stored_energy_J" in m:
         t = m["stored_energy_terms_J"]
         row("energy stored before release U", f"{m['stored_energy_J']:.2f} J",

@@ -8,15 +8,16 @@ All figures describe **one flight** (the one-flight rule):
   ends are the located take-off / touch-down events when the run has them, else the linearly interpolated
   zero crossing of the lowest node height between output samples.
 * **Take-off** is the start of the first airborne phase after the release that lasts at least
-  ``min_flight`` s (default :data:`MIN_FLIGHT_S` = 5 ms).  That phase is *the flight*; apex, clearance,
+  ``min_flight`` s (default :data:`MIN_FLIGHT_S` = 10 ms).  That phase is *the flight*; apex, clearance,
   flight time, distances and take-off velocity are all computed for it.
-* Shorter airborne phases are **bounces** (contact chatter at the push-off or on landing: a foot leaves
-  the ground for a millisecond) and are listed separately (``bounces``), as are the later flights of at
-  least ``min_flight`` s (``hops``: the robot bouncing after it landed).
+* Shorter airborne phases are **bounces** (contact chatter at the push-off or on landing: the feet leave
+  the ground for a few milliseconds while the structure rings) and are listed separately (``bounces``), as
+  are the later flights of at least ``min_flight`` s (``hops``: the robot bouncing after it landed).
 
-Why 5 ms: a bounce of duration τ lifts the lowest node by at most g τ²/8 — 31 µm for 5 ms, less than a
-tenth of the static ground penetration under the robot's weight (≈ 0.35 mm per supporting node) — while
-the shortest real jump of interest (a 1 cm hop of the COM) is airborne for 2 √(2 h/g) = 90 ms.
+Why 10 ms: the shortest flight of interest — a COM rise of 1 cm — is airborne for 2 √(2 h/g) = 90 ms,
+while the chatter of the feet lasts a few milliseconds (a 1 ms bounce in a release jump of a random
+design; 4–6 ms in the thrown 3-leg prism of the tests); 10 ms separates the two by about an order of
+magnitude each way, and every bounce is reported, so nothing is hidden.
 
 In the flight only gravity acts on the centre of mass (every other force is internal), so its motion is
 the parabola ``r_G(t) = r_G(t_a) + v_G(t_a)(t − t_a) − ½ g (t − t_a)² e_z`` from any airborne output
@@ -27,7 +28,9 @@ event of :func:`~el_tensegrity.sim.simulate`).
 
 Definitions (SI units: m, s, J)
 -------------------------------
-* ``apex_rise_m`` — apex COM height minus the COM height of the robot at rest (torque 0) on its face.
+* ``apex_rise_m`` — apex COM height minus the COM height of the robot at rest (torque 0) on its face;
+  ``apex_reached`` is False when the COM still rose at touch-down (the apex is then the COM at
+  touch-down) or the run ended before the apex (the apex is then the parabola's prediction).
 * ``clearance_m`` — the largest height of the lowest node (end or joint node) during the flight.
 * ``distance_apex_m``, ``distance_landing_m`` — horizontal distance of the COM at the apex / at
   touch-down from the COM at the start of the run; ``heading_deg`` the direction of the landing
@@ -66,7 +69,7 @@ __all__ = ["MIN_FLIGHT_S", "AirbornePhase", "airborne_phases", "select_flight", 
            "energy_budget", "jump_metrics", "check_min_flight"]
 
 #: Default minimum duration (s) of an airborne phase that counts as a flight (shorter ones are bounces).
-MIN_FLIGHT_S = 0.005
+MIN_FLIGHT_S = 0.010
 
 #: Potential terms that store the jump's energy in the report's definition of U (eq 2.15–2.17).
 STORED_TERMS = ("torsion", "cable")
@@ -206,12 +209,14 @@ def flight_figures(traj, flight: AirbornePhase, g: float, origin) -> dict:
     horizontal COM position ``origin`` (2,), take-off velocity."""
     k = flight.k_start
     r_to, v_to = _ballistic(traj, k, flight.t_start, g)
-    # apex of the parabola; a flight that starts descending (a run that starts airborne) has its highest
-    # point at its start
+    # apex of the parabola, within the flight: a flight that starts descending (a run that starts airborne)
+    # has its highest point at its start, one that lands while the COM still rises at its touch-down; an
+    # unfinished flight whose apex lies beyond the run reports the parabola's apex as a prediction
     vz = float(v_to[2])
-    t_ap = flight.t_start + max(vz, 0.0) / g
-    r_ap, _ = _ballistic(traj, k, t_ap, g)
+    t_peak = flight.t_start + max(vz, 0.0) / g
     t_last = float(traj.t[-1])
+    t_ap = t_peak if flight.t_end is None else min(t_peak, flight.t_end)
+    r_ap, _ = _ballistic(traj, k, t_ap, g)
     vh = float(np.hypot(v_to[0], v_to[1]))
     zmin = lowest_node_height(traj)[flight.k_start:flight.k_end + 1]
     out = {
@@ -220,7 +225,7 @@ def flight_figures(traj, flight: AirbornePhase, g: float, origin) -> dict:
         "landed": flight.t_end is not None,
         "flight_time_s": flight.duration_s,
         "apex_time_s": t_ap,
-        "apex_reached": t_ap <= (t_last if flight.t_end is None else flight.t_end),
+        "apex_reached": t_peak <= (t_last if flight.t_end is None else flight.t_end),
         "apex_com_height_m": float(r_ap[2]),
         "clearance_m": float(zmin.max()),
         "clearance_time_s": float(traj.t[flight.k_start + int(np.argmax(zmin))]),
