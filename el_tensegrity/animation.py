@@ -204,7 +204,7 @@ class _TorquePanel:
     def __init__(self, ax, traj, t_frames):
         t = np.asarray(traj.t, float)
         u = np.asarray(traj.u, float)
-        sel = (t >= t_frames[0] - 0.05) & (t <= t_frames[-1] + 1e-12)
+        sel = (t >= t_frames[0] - 0.05) & (t <= max(t_frames[-1], t_frames[0] + 0.05) + 1e-12)
         self.ax = ax
         active = [k for k in range(u.shape[1]) if np.any(u[:, k] != 0)] or list(range(u.shape[1]))
         for k in active:

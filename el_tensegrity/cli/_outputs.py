@@ -18,12 +18,12 @@ def check_output_file(path, option: str, suffixes) -> Path:
     with the dot); else ``ValueError("<option> <path> is not allowed: <why>")``."""
     p = Path(path)
     allowed = ", ".join(suffixes)
-    if p.suffix.lower() not in suffixes:
-        why = "it has no suffix" if not p.suffix else f"the suffix {p.suffix!r} is not one of {allowed}"
-        raise ValueError(f"{option} {str(path)!r} is not allowed: {why} (give a file name ending in {allowed})")
     if p.is_dir():
         raise ValueError(f"{option} {str(path)!r} is not allowed: it is a directory (give a file name ending in "
                          f"{allowed})")
+    if p.suffix.lower() not in suffixes:
+        why = "it has no suffix" if not p.suffix else f"the suffix {p.suffix!r} is not one of {allowed}"
+        raise ValueError(f"{option} {str(path)!r} is not allowed: {why} (give a file name ending in {allowed})")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise ValueError(f"{option} {str(path)!r} is not allowed: its folder {str(parent)!r} does not exist")

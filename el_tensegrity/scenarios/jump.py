@@ -379,8 +379,8 @@ def load_trajectory(path) -> JumpTrajectory:
 
 # ------------------------------------------------------------------------------------------------ the jump
 def jump(params=None, *, release: bool = False, torque: float | None = None, face=None, ramp: float | None = None,
-         hold: float | None = None, after: float | None = None, torque_profile=None, model=None,
-         fidelity: str = "jointed", mode: str = "compiled", rtol: float = 1e-6, atol=1e-9,
+         hold: float | None = None, after: float | None = None, torque_profile=None, legs=None, model=None,
+         fidelity: str = "jointed", mode: str = "compiled", rtol: float = 1e-6, atol=1e-9, x0=None,
          min_flight: float = MIN_FLIGHT_S, static: bool = True, progress: bool = False, **simulate_kw) -> JumpResult:
     """Simulate one jump of the robot and compute its figures (module docstring: the protocols).
 
@@ -393,8 +393,12 @@ def jump(params=None, *, release: bool = False, torque: float | None = None, fac
     face : the rest face (3 node indices, 0-based), an open face; default the topology's rest face.
     ramp, hold, after : protocol durations (s): 0.5, 1.0, 1.0 (``ramp``/``hold`` not with ``release``).
     torque_profile : a torque-profile JSON path or dict (:func:`read_torque_profile`), replayed from rest.
+    legs : the legs (0-based indices) that carry the torque of the standard jump; default the face's jumping
+        pair (e.g. one leg for the report's re-orientation jump, all three legs of a prism).
     model : a model with ground contact (default: the icosahedron, ``fidelity``, built and cached).
     mode, rtol, atol, simulate_kw : passed to :func:`~el_tensegrity.sim.simulate`.
+    x0 : the start state ``[q; v]`` instead of the rest state (for the standard jump and profiles); the rest
+        reference of the figures (COM height, stored energy) is then ``x0``.
     min_flight : the one-flight rule's minimum airborne time (s), default 5 ms.
     static : compute the report's static estimate (eq 2.19) beside the simulated apex (needs ``Params``).
     progress : one progress line per long step on stderr (:func:`el_tensegrity.progress.activity`).
@@ -423,7 +427,18 @@ def jump(params=None, *, release: bool = False, torque: float | None = None, fac
         raise ValueError("model has no ground contact: build it with build_model(..., ground=True) to jump")
     topo = model.topology
     face = tuple(int(i) for i in (topo.default_face if face is None else face))
-    pair = _pair(model, face)
+    if legs is None:
+        pair = _pair(model, face)
+    else:
+        pair = tuple(int(k) for k in legs)
+        if not pair or any(not 0 <= k < model.nu for k in pair) or len(set(pair)) != len(pair):
+            raise ValueError(f"legs = {legs!r} is not allowed: give distinct leg indices 0..{model.nu - 1}")
+        if release:
+            raise ValueError("legs is not allowed with release = True: the held compressed state is found "
+                             "with the torque on the face's jumping pair")
+    if x0 is not None and release:
+        raise ValueError("x0 is not allowed with release = True: the release jump starts from the held "
+                         "compressed state")
     p = np.asarray(params, float).ravel() if par is None else model.parameters(par)
     timing = {}
 
@@ -446,12 +461,18 @@ def jump(params=None, *, release: bool = False, torque: float | None = None, fac
         if release:
             table, t_rel, t_end, kind = None, 0.0, after, "release"
         else:
-            table, t_rel = jump_actuation(model, face, torque, ramp, hold, p=p)
+            table, t_rel = jump_actuation(model, face, torque, ramp, hold, p=p, legs=legs)
             t_end, kind = t_rel + after, "standard"
     t0 = time.perf_counter()
-    with activity(f"rest state on face {_face_label(topo, face)}", enabled=progress):
-        x_rest = rest_state(model, p, face, 0.0, mode=mode)
-        x0 = x_rest if not tau0 else rest_state(model, p, face, tau0, mode=mode)
+    if x0 is None:
+        with activity(f"rest state on face {_face_label(topo, face)}", enabled=progress):
+            x_rest = rest_state(model, p, face, 0.0, mode=mode)
+            x0 = x_rest if not tau0 else rest_state(model, p, face, tau0, mode=mode)
+    else:
+        x0 = np.asarray(x0, float).ravel()
+        if x0.size != model.nx or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0 must be {model.nx} finite numbers (q then v), got {x0.size} entries")
+        x_rest = x0
     timing["rest_state_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     with activity(f"simulating the {kind} jump ({t_end:.3g} s of motion)", enabled=progress):
@@ -461,7 +482,7 @@ def jump(params=None, *, release: bool = False, torque: float | None = None, fac
     # --------------------------------------------------------------- figures
     t0 = time.perf_counter()
     est = None
-    if static and par is not None and torque:
+    if static and par is not None and torque and legs is None:
         with activity("static estimate (form finding, eq 2.19)", enabled=progress):
             est = static_estimate(par, torque, face, model)
     timing["static_estimate_s"] = time.perf_counter() - t0
@@ -540,7 +561,8 @@ def format_jump_table(s: dict) -> str:
         row("horizontal COM distance at apex", _cm(m["distance_apex_m"]))
         if m["landed"]:
             row("horizontal COM distance at landing", _cm(m["distance_landing_m"]),
-                f"heading {m['heading_deg']:.1f}° (world frame, from +x towards +y)")
+                "" if m["heading_deg"] is None else f"heading {m['heading_deg']:.1f}° (world frame, from +x "
+                                                    f"towards +y)")
             to = "start" if m["take_off_time_s"] is None else f"{m['take_off_time_s']:.4f} s"
             row("flight time", f"{m['flight_time_s']:.3f} s", f"take-off {to} → touch-down {m['touch_down_time_s']:.4f} s")
         else:

@@ -115,8 +115,9 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_he
 
 
 def jump_actuation(model, face=DEFAULT_FACE, torque: float | None = None, ramp: float = 0.5, hold: float = 1.0,
-                   *, p=None):
-    """The standard-jump torque table: 0 → τ on the jumping pair over ``ramp`` s, hold, release to 0.
+                   *, p=None, legs=None):
+    """The standard-jump torque table: 0 → τ on the jumping pair (or on ``legs``) over ``ramp`` s, hold,
+    release to 0.
 
     ``torque`` (N·m) defaults to the ``motor_torque`` of the parameter vector ``p`` (one of them is needed)
     and is checked against its ``motor_torque_limit`` when ``p`` is given."""
@@ -127,7 +128,7 @@ def jump_actuation(model, face=DEFAULT_FACE, torque: float | None = None, ramp: 
     else:
         check_torque(torque)
     U = np.zeros((4, model.nu))
-    for k in _pair(model, face):
+    for k in (_pair(model, face) if legs is None else legs):
         U[1:3, k] = torque
     t_rel = ramp + hold
     return PiecewiseLinear([0.0, ramp, t_rel, t_rel], U), t_rel

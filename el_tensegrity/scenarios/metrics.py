@@ -71,6 +71,11 @@ __all__ = ["MIN_FLIGHT_S", "AirbornePhase", "airborne_phases", "select_flight", 
 #: Default minimum duration (s) of an airborne phase that counts as a flight (shorter ones are bounces).
 MIN_FLIGHT_S = 0.010
 
+#: Below these a horizontal displacement (m) or velocity (m/s) has no meaningful direction (a vertical jump
+#: of a symmetric structure drifts by integration error only): its heading is None.
+HEADING_MIN_M = 1e-6
+HEADING_MIN_M_S = 1e-6
+
 #: Potential terms that store the jump's energy in the report's definition of U (eq 2.15–2.17).
 STORED_TERMS = ("torsion", "cable")
 
@@ -233,13 +238,14 @@ def flight_figures(traj, flight: AirbornePhase, g: float, origin) -> dict:
         "take_off_velocity_m_s": [float(c) for c in v_to],
         "take_off_speed_m_s": float(np.linalg.norm(v_to)),
         "take_off_angle_deg": float(math.degrees(math.atan2(vz, vh))),
-        "take_off_heading_deg": float(math.degrees(math.atan2(v_to[1], v_to[0]))) if vh > 0 else None,
+        "take_off_heading_deg": float(math.degrees(math.atan2(v_to[1], v_to[0]))) if vh > HEADING_MIN_M_S else None,
     }
     if flight.t_end is not None:
         r_td, _ = _ballistic(traj, k, flight.t_end, g)
         d = r_td[:2] - origin
-        out.update({"distance_landing_m": float(np.linalg.norm(d)),
-                    "heading_deg": float(math.degrees(math.atan2(d[1], d[0])))})
+        dist = float(np.linalg.norm(d))
+        out.update({"distance_landing_m": dist,
+                    "heading_deg": float(math.degrees(math.atan2(d[1], d[0]))) if dist > HEADING_MIN_M else None})
     else:
         out.update({"distance_landing_m": None, "heading_deg": None})
     return out
