@@ -1,7 +1,9 @@
 """Benchmarks: ``python benchmarks/run.py [--quick] [--only NAME]``.
 
-Discovers every ``benchmarks/bench_*.py`` module; each defines ``run(quick: bool) -> list[dict]`` returning
-figures ``{"name", "value", "unit"}`` plus ``"baseline"``/``"ratio"`` where a figure is a comparison.  One
+Discovers every ``benchmarks/bench_*.py`` module (``bench_jump``: the standard jump via ``et.jump`` and the
+``el-tensegrity jump`` process, and its outputs); each defines ``run(quick: bool) -> list[dict]`` returning
+figures ``{"name", "value", "unit"}`` plus ``"baseline"``/``"ratio"`` (``ratio`` = baseline ÷ value) where a
+figure is a comparison, and a ``"target"`` field where the figure has one.  One
 JSON line is printed per figure.  Timings are medians over repeats (the machine is small and noisy).
 """
 

@@ -12,8 +12,8 @@ frame's time).  The 3-D axes have equal scales (the box aspect equals the data r
 whole animation, so heights and distances can be compared between frames.
 
 Frames are rendered off-screen (a :class:`matplotlib.figure.Figure` on the Agg canvas: no display needed)
-and written by matplotlib's Pillow writer (GIF, the default; Pillow comes with matplotlib) or its ffmpeg
-writer (MP4, when ``ffmpeg`` is on the PATH), atomically.  Playback: ``fps`` frames per second at
+and written as a GIF by Pillow (the default; Pillow comes with matplotlib) with one palette for all frames,
+or as an MP4 by matplotlib's ffmpeg writer (when ``ffmpeg`` is on the PATH), atomically.  Playback: ``fps`` frames per second at
 ``speed`` × real time (default a quarter: the 35 ms push-off spans ~3 frames at real time).
 """
 
@@ -238,6 +238,40 @@ def _figure(size, dpi):
     return fig
 
 
+def _grab(fig):
+    """The figure as an RGB image (rendered on its Agg canvas)."""
+    from PIL import Image
+
+    fig.canvas.draw()
+    w, h = fig.canvas.get_width_height()
+    return Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
+
+
+def _write_gif(fig, draw, times, path, fps, bar):
+    """Render every frame and write an animated GIF (Pillow) with one 255-colour palette for all frames,
+    taken from the first, middle and last frames: no colour flicker between frames, and about a third less
+    time than matplotlib's Pillow writer (which re-renders through ``savefig`` and quantises each frame on
+    its own)."""
+    from PIL import Image
+
+    probe = []
+    for tf in (times[0], times[len(times) // 2], times[-1]):
+        draw(tf)
+        probe.append(_grab(fig))
+    w, h = probe[0].size
+    montage = Image.new("RGB", (w, h * len(probe)))
+    for i, im in enumerate(probe):
+        montage.paste(im, (0, i * h))
+    palette = montage.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+    frames = []
+    for tf in times:
+        draw(tf)
+        frames.append(_grab(fig).quantize(palette=palette, dither=Image.Dither.NONE))
+        bar.update(1)
+    frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:], duration=round(1000 / fps),
+                   loop=0)
+
+
 def animate(traj, path, *, fps: float = 20.0, speed: float = 0.25, window=None, size=(8.0, 6.4),
             dpi: int = 100, progress: bool = True, labels: bool = True) -> dict:
     """Render the jump ``traj`` to ``path`` (.gif, or .mp4 with ffmpeg), atomically.
@@ -268,18 +302,21 @@ def animate(traj, path, *, fps: float = 20.0, speed: float = 0.25, window=None, 
     clock = fig.text(0.01, 0.955, "", fontsize=8.5, va="top")
     scene.clock = clock
     scene.speed = speed
-    if writer_name == "pillow":
-        writer = manim.PillowWriter(fps=fps)
-    else:
-        writer = manim.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-    with atomic_path(path) as tmp:
-        with writer.saving(fig, str(tmp), dpi), progress_bar(len(times), f"rendering {Path(path).name}",
-                                                              enabled=progress, unit="frame") as bar:
-            for tf in times:
-                scene.draw(tf)
-                panel.draw(tf)
-                writer.grab_frame()
-                bar.update(1)
+    def draw(tf):
+        scene.draw(tf)
+        panel.draw(tf)
+
+    with atomic_path(path) as tmp, progress_bar(len(times), f"rendering {Path(path).name}", enabled=progress,
+                                                unit="frame") as bar:
+        if writer_name == "pillow":
+            _write_gif(fig, draw, times, tmp, fps, bar)
+        else:
+            writer = manim.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+            with writer.saving(fig, str(tmp), dpi):
+                for tf in times:
+                    draw(tf)
+                    writer.grab_frame()
+                    bar.update(1)
     w, h = fig.canvas.get_width_height()
     return {"path": str(path), "frames": int(len(times)), "size_px": [int(w), int(h)], "writer": writer_name,
             "fps": float(fps), "speed": float(speed), "window_s": [float(times[0]), float(times[-1])]}
