@@ -14,7 +14,8 @@ whole animation, so heights and distances can be compared between frames.
 Frames are rendered off-screen (a :class:`matplotlib.figure.Figure` on the Agg canvas: no display needed)
 and written as a GIF by Pillow (the default; Pillow comes with matplotlib) with one palette for all frames,
 or as an MP4 by matplotlib's ffmpeg writer (when ``ffmpeg`` is on the PATH), atomically.  Playback: ``fps`` frames per second at
-``speed`` × real time (default a quarter: the 35 ms push-off spans ~3 frames at real time).
+``speed`` × real time (default a quarter: the 35 ms push-off of the standard jump then spans 3 frames, under
+one at real time).
 """
 
 from __future__ import annotations

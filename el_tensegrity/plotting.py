@@ -244,6 +244,8 @@ def plot_jump_summary(traj, path, title: str | None = None):
         a1.text(0.01, 0.97, f"static estimate eq 2.19: h = {est * 100:.0f} cm (off scale); simulated / static "
                 f"= {m.get('apex_rise_over_static', float('nan')):.3f}", transform=a1.transAxes, fontsize=7.5,
                 va="top")
+    lo, hi = a1.get_ylim()
+    a1.set_ylim(lo, hi + 0.15 * (hi - lo))  # room for the static-estimate line above the apex
     a1.set_ylabel("height (cm)")
     a1.legend(fontsize=7, loc="center left", ncol=2)
     a1.grid(alpha=0.3)

@@ -523,6 +523,16 @@ def _cm(v):
     return "—" if v is None else f"{v * 100:.2f} cm"
 
 
+def _deg(a):
+    """An angle in (−180°, 180°] for display."""
+    a = (a + 180.0) % 360.0 - 180.0
+    return 180.0 if a <= -180.0 + 5e-2 else a
+
+
+def _num(v, nd=3):
+    return f"{round(v, nd) + 0.0:.{nd}f}"  # no "-0.000"
+
+
 def format_jump_table(s: dict) -> str:
     """The terminal table of a jump summary (:meth:`JumpResult.summary`, or its JSON read back)."""
     pr, m = s["protocol"], s["metrics"]
@@ -561,7 +571,7 @@ def format_jump_table(s: dict) -> str:
         row("horizontal COM distance at apex", _cm(m["distance_apex_m"]))
         if m["landed"]:
             row("horizontal COM distance at landing", _cm(m["distance_landing_m"]),
-                "" if m["heading_deg"] is None else f"heading {m['heading_deg']:.1f}° (world frame, from +x "
+                "" if m["heading_deg"] is None else f"heading {_deg(m['heading_deg']):.1f}° (world frame, from +x "
                                                     f"towards +y)")
             to = "start" if m["take_off_time_s"] is None else f"{m['take_off_time_s']:.4f} s"
             row("flight time", f"{m['flight_time_s']:.3f} s", f"take-off {to} → touch-down {m['touch_down_time_s']:.4f} s")
@@ -569,9 +579,9 @@ def format_jump_table(s: dict) -> str:
             row("horizontal COM distance at landing", "—", "still airborne at the end of the run")
             row("flight time", "—", "still airborne at the end of the run")
         v = m["take_off_velocity_m_s"]
-        hd = "" if m["take_off_heading_deg"] is None else f", heading {m['take_off_heading_deg']:.1f}°"
+        hd = "" if m["take_off_heading_deg"] is None else f", heading {_deg(m['take_off_heading_deg']):.1f}°"
         row("take-off velocity (COM)", f"{m['take_off_speed_m_s']:.3f} m/s",
-            f"{m['take_off_angle_deg']:.1f}° above horizontal{hd} (v = {v[0]:.3f}, {v[1]:.3f}, {v[2]:.3f} m/s)")
+            f"{m['take_off_angle_deg']:.1f}° above horizontal{hd} (v = {_num(v[0])}, {_num(v[1])}, {_num(v[2])} m/s)")
     if "stored_energy_J" in m:
         t = m["stored_energy_terms_J"]
         row("energy stored before release U", f"{m['stored_energy_J']:.2f} J",
@@ -586,8 +596,8 @@ def format_jump_table(s: dict) -> str:
         row("static estimate h = U sin θ/(m g)", _cm(h) if h is not None else f"— ({est['status']})",
             f"eq 2.19, support BC, U = {est['U_J']:.2f} J, θ = {est['theta_deg']:.1f}°" if h is not None else "")
         if ratio is not None:
-            row("simulated apex rise / static estimate", f"{ratio:.3f}", "the static h is an upper bound, not "
-                "the jump height")
+            row("simulated apex rise / static estimate", f"{ratio:.3f}", "eq 2.19 turns all of U into height: "
+                "it is not the jump height")
     nb = m.get("bounces") or []
     row("short bounces (not the flight)", str(len(nb)),
         "; ".join(f"{b['t_start']:.4f} s, {b['duration_s'] * 1e3:.1f} ms" if b["duration_s"] is not None
