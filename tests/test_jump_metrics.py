@@ -179,3 +179,14 @@ def test_simulated_bounce_then_flight(thrown_prism):
     v = np.asarray(met["take_off_velocity_m_s"])
     assert met["budget"]["take_off"]["delta_energy_J"]["kinetic_com"] == pytest.approx(
         0.5 * mass * (v @ v - 0.5 ** 2), abs=mass * np.linalg.norm(v) * 9.81 * 1e-3)
+
+
+def test_a_jump_inside_a_longer_run_is_measured_from_its_own_start():
+    """``t_start`` (one jump of a multi-jump run): distances from the COM there, not from the run's start."""
+    traj, _ = dumbbell()
+    whole = jump_metrics(traj, gravity=G, mass_kg=1.0)
+    traj.com = traj.com.copy()
+    traj.com[traj.t < 0.02, 0] -= 1.0  # an earlier jump ended 1 m away
+    m = jump_metrics(traj, gravity=G, mass_kg=1.0, t_start=0.02)
+    assert m["distance_landing_m"] == pytest.approx(whole["distance_landing_m"], rel=1e-12)
+    assert jump_metrics(traj, gravity=G, mass_kg=1.0)["distance_landing_m"] > 0.9

@@ -71,8 +71,9 @@ def run(args) -> int:
         print(f"  final kinetic energy {m['final_kinetic_energy_J']:.3g} J, contact nodes "
               f"{[i + 1 for i in m['contact_nodes']]} (report labels), cables taut {m['cables_taut']}/{m['n_cables']}")
     else:
+        flight = "still airborne" if m["flight_time_s"] is None else f"{m['flight_time_s']:.3f} s"
         print(f"  apex rise {m['apex_rise_m'] * 100:.2f} cm, clearance {m['clearance_m'] * 100:.2f} cm, "
-              f"flight {m['flight_time_s']:.3f} s, motor work {m['motor_work_J']:.2f} J")
+              f"flight {flight}, motor work {m['motor_work_J']:.2f} J")
     print("  events: " + (", ".join(f"{e['kind']} @ {e['t_s']:.4f} s" for e in m["events"]) or "none"))
     print(f"  power balance residual {m['power_balance_residual_J']:.2e} J "
           f"({m['power_balance_relative']:.1e} of the energy scale); {m['n_steps']} steps; "

@@ -41,7 +41,7 @@ Definitions (SI units: m, s, J)
   state at release and the rest state (eq 2.15–2.17, the report's definition); the change of every
   potential term is in ``stored_energy_terms_J``.
 * ``efficiency`` — ``η = m g h_apex / U`` with ``h_apex`` = ``apex_rise_m``.
-* ``budget`` — for the windows from the start of the run to the release, the take-off and the apex: the
+* ``budget`` — for the windows from the start of the jump to the release, the take-off and the apex: the
   motor work ``W`` (``∫ −u·α̇ dt`` summed over the motors), the change of every energy term (the kinetic
   energy split into the COM's translation ``½ m |v_G|²`` and the rest — rotation and vibration), the energy
   dissipated by each mechanism (:data:`~el_tensegrity.model.DISSIPATION_TERMS`), all from the power-balance
@@ -285,24 +285,27 @@ def energy_budget(traj, t_end: float, mass_kg: float, k0: int = 0) -> dict:
 # ------------------------------------------------------------------------------------------------ all
 def jump_metrics(traj, *, gravity: float, mass_kg: float, t_release: float = 0.0,
                  rest_com_height: float | None = None, rest_energy: dict | None = None,
-                 min_flight: float = MIN_FLIGHT_S, t_end: float | None = None,
+                 min_flight: float = MIN_FLIGHT_S, t_start: float | None = None, t_end: float | None = None,
                  static_estimate: dict | None = None) -> dict:
     """The jump's figures (JSON-ready dict; see the module docstring for every definition).
 
     ``gravity`` (m/s²) and ``mass_kg`` (the robot's total mass) as in the model.  ``t_release``: the
     release time; the flight is searched in ``[t_release, t_end]`` (default the end of the run).
+    ``t_start``: where this jump begins (default the first sample; for one jump of a multi-jump run, its
+    decision time): the sample there is the origin of the distances and of the budgets.
     ``rest_com_height`` and ``rest_energy`` (term → J): the robot at rest with zero torque (default: the
-    first sample — right for the standard jump, which starts at rest; the release jump starts compressed
+    start sample — right for the standard jump, which starts at rest; the release jump starts compressed
     and passes its relaxed rest state).  ``static_estimate``: ``{"h_estimate_m": …, …}`` of eq 2.19, shown
     beside the simulated apex with the ratio ``apex_rise_over_static``."""
     if not (math.isfinite(gravity) and gravity > 0):
         raise ValueError(f"gravity = {gravity!r} is not allowed: jump metrics need g > 0 (m/s^2)")
     min_flight = check_min_flight(min_flight)
     t = np.asarray(traj.t, float)
+    k0 = 0 if t_start is None else int(min(np.searchsorted(t, t_start - 1e-12), t.size - 1))
     t_end = float(t[-1]) if t_end is None else float(t_end)
     com = np.asarray(traj.com, float)
-    rest_z = float(com[0, 2]) if rest_com_height is None else float(rest_com_height)
-    origin = com[0, :2]
+    rest_z = float(com[k0, 2]) if rest_com_height is None else float(rest_com_height)
+    origin = com[k0, :2]
     phases = airborne_phases(traj, t_release, t_end)
     flight, bounces, hops = select_flight(phases, min_flight)
     m = {"min_flight_s": min_flight, "release_time_s": float(t_release), "rest_com_height_m": rest_z,
@@ -310,7 +313,7 @@ def jump_metrics(traj, *, gravity: float, mass_kg: float, t_release: float = 0.0
     if flight is not None:
         m.update(flight_figures(traj, flight, gravity, origin))
     else:
-        after = t >= t_release
+        after = (t >= t_release) & (t <= t_end)
         m.update({"take_off_time_s": None, "touch_down_time_s": None, "landed": False, "flight_time_s": 0.0,
                   "apex_time_s": None, "apex_reached": False,
                   "apex_com_height_m": float(com[after, 2].max()), "clearance_m": 0.0, "clearance_time_s": None,
@@ -324,20 +327,21 @@ def jump_metrics(traj, *, gravity: float, mass_kg: float, t_release: float = 0.0
 
     # energy: stored before release, efficiency, budgets (when the trajectory carries the quadratures)
     if getattr(traj, "energy", None):
-        rest_e = {k: float(v[0]) for k, v in traj.energy.items()} if rest_energy is None else rest_energy
+        rest_e = {k: float(v[k0]) for k, v in traj.energy.items()} if rest_energy is None else rest_energy
         at_rel = {k: _interp(t, v, t_release) for k, v in traj.energy.items() if k != "total"}
         terms = {k: at_rel[k] - rest_e[k] for k in at_rel if k != "kinetic"}
         U = sum(terms[k] for k in STORED_TERMS)
         m["stored_energy_J"] = U
         m["stored_energy_terms_J"] = terms
         m["efficiency"] = mass_kg * gravity * m["apex_rise_m"] / U if U > 0 else None
-        windows = {"release": t_release if t_release > t[0] else None,
+        windows = {"release": t_release if t_release > t[k0] else None,
                    "take_off": m["take_off_time_s"],
                    "apex": m["apex_time_s"] if m.get("apex_reached") else None}
-        m["budget"] = {name: energy_budget(traj, tw, mass_kg) for name, tw in windows.items()
-                       if tw is not None and tw <= t[-1]}
-        m["energy_dissipated_J"] = {k: float(v[-1]) for k, v in traj.dissipated.items()}
-        m["motor_work_J"] = float(np.asarray(traj.motor_work)[-1].sum())
+        m["budget"] = {name: energy_budget(traj, tw, mass_kg, k0) for name, tw in windows.items()
+                       if tw is not None and tw <= t_end}
+        k1 = int(np.searchsorted(t, t_end + 1e-12)) - 1
+        m["energy_dissipated_J"] = {k: float(v[k1] - v[k0]) for k, v in traj.dissipated.items()}
+        m["motor_work_J"] = float(np.asarray(traj.motor_work)[k1].sum() - np.asarray(traj.motor_work)[k0].sum())
     m["mass_kg"] = float(mass_kg)
     if static_estimate is not None:
         m["static_estimate"] = static_estimate
