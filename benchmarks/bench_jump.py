@@ -8,8 +8,8 @@ in the same run):
   rtol 1e-6) with the in-memory rest-state cache cleared: rest state, 2.5 s of simulation, the static
   estimate (eq 2.19) and every figure.  ``baseline`` = the same protocol through
   ``scenarios.standard_jump`` (rest state + simulation, the older figures), ``ratio`` = baseline ÷ value
-  (≈ 1: what the one-flight metrics, budgets and the static estimate add).  ``target`` = issue 8's
-  standard-jump target (0.35 s), which is the simulation's and is tracked there.
+  (≈ 1: what the one-flight metrics, budgets and the static estimate add).  ``target`` = the
+  standard jump's speed target (0.35 s, docs/performance.md), which is the simulation's.
 * ``jump_phase_s[...]`` — the same call split: rest state, simulation, static estimate, metrics.
 * ``jump_cli_s`` — the whole ``el-tensegrity jump`` process (interpreter start, imports, cached library load,
   the jump, the table), no output files: what a user waits for after the README's command.

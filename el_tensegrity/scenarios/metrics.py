@@ -16,7 +16,8 @@ All figures describe **one flight** (the one-flight rule):
 
 Why 10 ms: the shortest flight of interest — a COM rise of 1 cm — is airborne for 2 √(2 h/g) = 90 ms,
 while the chatter of the feet lasts a few milliseconds (a 1 ms bounce in a release jump of a random
-design; 4–6 ms in the thrown 3-leg prism of the tests); 10 ms separates the two by about an order of
+design; 3.8–5.5 ms in the thrown 3-leg prism of the tests, 4.5 ms on the landing
+of the lumped robot's standard jump); 10 ms separates the two by about an order of
 magnitude each way, and every bounce is reported, so nothing is hidden.
 
 In the flight only gravity acts on the centre of mass (every other force is internal), so its motion is
