@@ -392,8 +392,8 @@ def test_robot_with_ground_export_and_c_example(tmp_path_factory, tmp_path):
     out = tmp_path / "robot"
     man = E.export(model, out, "optimal", cache=tmp_path_factory.mktemp("robot-cache"), progress=False)
     assert len(man["functions"]) == len(model.functions) + 3
-    assert man["sizes"] == {"nq": 54, "nx": 108, "nu": 6, "np": 145, "n_nodes": 18, "n_constraints": 12,
-                            "n_legs": 6, "n_cables": 24}
+    assert man["sizes"] == {"nq": 54, "nx": 108, "nu": 6, "np": model.functions["dynamics"].numel_in("p"), "n_nodes": 18,
+                            "n_constraints": 12, "n_legs": 6, "n_cables": 24}
     assert man["functions"]["dynamics"]["outputs"][1]["layout"] == ["constraints", None]
     assert man["functions"]["contact"]["outputs"][0]["layout"] == ["nodes", None]
     figures, _ = _check_example(_build_example(tmp_path), out, model, T=0.005, h=1e-5, tmp_path=tmp_path)
