@@ -486,23 +486,42 @@ def model_functions(model, mode: str = "compiled", names=None, cache=None, progr
 
     Parameters
     ----------
-    model : a :class:`~el_tensegrity.model.Model` from :func:`~el_tensegrity.model.build_model`.
-    mode : ``"compiled"`` (C code, shared library, ``casadi.external``) or ``"interpreted"`` (returns
+    model
+        a :class:`~el_tensegrity.model.Model` from :func:`~el_tensegrity.model.build_model`.
+    mode
+        ``"compiled"`` (C code, shared library, ``casadi.external``) or ``"interpreted"`` (returns
         ``model.functions`` unchanged: SX virtual machine).
-    names : function names to include (default: all of ``model.functions``).
-    cache : ``None`` (the user cache :func:`cache_dir`), a directory, or ``False`` (private temporary
+    names
+        function names to include (default: all of ``model.functions``).
+    cache
+        ``None`` (the user cache :func:`cache_dir`), a directory, or ``False`` (private temporary
         directory, nothing reused, removed at exit).
-    progress : print a one-line progress message with elapsed seconds to stderr while compiling (or
+    progress
+        print a one-line progress message with elapsed seconds to stderr while compiling (or
         waiting for another process compiling the same library).
-    derivatives : dict name → kinds (``"jac"``, ``"fwd"``, ``"adj"``) compiled along (default
+    derivatives
+        dict name → kinds (``"jac"``, ``"fwd"``, ``"adj"``) compiled along (default
         :data:`DEFAULT_DERIVATIVES`: the ``ode``'s Jacobian and one forward and one reverse direction).
-    flags, large_flags : compiler flags for ordinary / very large functions (default
+    flags, large_flags
+        compiler flags for ordinary / very large functions (default
         :data:`DEFAULT_FLAGS`, :data:`LARGE_FLAGS`).
-    jobs : parallel compiler processes (default: min(2, CPU count)).
+    jobs
+        parallel compiler processes (default: min(2, CPU count)).
 
-    Returns a dict name → ``casadi.Function`` with the same names, inputs, outputs and sparsities as
-    ``model.functions[name]``.  Raises :class:`CacheError` when compiling or verifying fails.  A cache
-    directory that cannot be written gives one :class:`CacheWarning` and a private build (or, if no
+    Returns
+    -------
+    dict
+        name → ``casadi.Function`` with the same names, inputs, outputs and sparsities as
+        ``model.functions[name]``.
+
+    Raises
+    ------
+    CacheError
+        when compiling or verifying fails.
+
+    Notes
+    -----
+    A cache directory that cannot be written gives one :class:`CacheWarning` and a private build (or, if no
     temporary directory is writable either, a second warning and the interpreted Functions).
     """
     if mode not in _MODES:

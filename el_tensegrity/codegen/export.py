@@ -464,27 +464,46 @@ def export(model, directory, params=None, *, format: str = "c", functions=None, 
 
     Parameters
     ----------
-    model : a :class:`~el_tensegrity.model.Model` (its topology, fidelity, cable law, ground).
-    directory : the export directory; created, or replaced with ``force`` (see below).
-    params : the parameter values recorded with the export (``p.txt``, ``params.toml``, the manifest's
+    model
+        a :class:`~el_tensegrity.model.Model` (its topology, fidelity, cable law, ground).
+    directory
+        the export directory; created, or replaced with ``force`` (see below).
+    params
+        the parameter values recorded with the export (``p.txt``, ``params.toml``, the manifest's
         parameter entries; the C library takes ``p`` at run time): a :class:`~el_tensegrity.params.Params`,
         a preset name or a TOML file; default the ``optimal`` preset.
-    format : ``"c"`` — compiled library, header, sources, ``.casadi`` files; ``"mjcf"`` — a MuJoCo model
+    format
+        ``"c"`` — compiled library, header, sources, ``.casadi`` files; ``"mjcf"`` — a MuJoCo model
         (:func:`el_tensegrity.codegen.mjcf.export_mjcf`; ``q`` is then its rest pose, default the reference
         configuration on the rest face; ``mjcf_options`` go there).
-    functions : names of model Functions to export (default all of ``model.functions``).
-    jacobians : compile derivatives along (default: those of :data:`~el_tensegrity.codegen.DEFAULT_DERIVATIVES`,
+    functions
+        names of model Functions to export (default all of ``model.functions``).
+    jacobians
+        compile derivatives along (default: those of :data:`~el_tensegrity.codegen.DEFAULT_DERIVATIVES`,
         the ``ode``'s full Jacobian ``jac_ode`` and one forward / one reverse direction); False for none.
-    derivatives : dict name → kinds (``"jac"``, ``"fwd"``, ``"adj"``) instead of the default (with ``jacobians``).
-    force : replace an existing non-empty ``directory`` — only an earlier export (with its manifest).
-    cache : the compiled-model cache (:func:`~el_tensegrity.codegen.model_functions`): None (the user cache),
+    derivatives
+        dict name → kinds (``"jac"``, ``"fwd"``, ``"adj"``) instead of the default (with ``jacobians``).
+    force
+        replace an existing non-empty ``directory`` — only an earlier export (with its manifest).
+    cache
+        the compiled-model cache (:func:`~el_tensegrity.codegen.model_functions`): None (the user cache),
         a directory, or False (build in the export's temporary directory, reuse nothing).
-    progress, jobs, flags, large_flags : as for :func:`~el_tensegrity.codegen.model_functions`.
-    params_source : where the parameter values came from, for the manifest (default: said from ``params``).
+    progress, jobs, flags, large_flags
+        as for :func:`~el_tensegrity.codegen.model_functions`.
+    params_source
+        where the parameter values came from, for the manifest (default: said from ``params``).
 
-    Raises :class:`ExportError` (a ValueError) for bad options, naming the option;
-    :class:`~el_tensegrity.codegen.CacheError` when compiling or verifying fails.  The directory is written
-    in a temporary sibling and renamed into place, so it never holds half an export.
+    Raises
+    ------
+    ExportError
+        (a ValueError) for bad options, naming the option.
+    ~el_tensegrity.codegen.CacheError
+        when compiling or verifying fails.
+
+    Notes
+    -----
+    The directory is written in a temporary sibling and renamed into place, so it never holds half an
+    export.
     """
     if not hasattr(model, "functions") or not isinstance(getattr(model, "functions"), dict):
         raise ExportError(f"model = {type(model).__name__} is not allowed: give an el_tensegrity Model "

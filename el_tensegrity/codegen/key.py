@@ -1,7 +1,7 @@
 """What identifies a compiled model library: the build settings, the compiler and the content key.
 
 A library is cached under a SHA-256 *content* key (:func:`cache_key`) over the key material
-(:func:`key_material`): the serialized expression graph of every requested Function (so any change of the
+(``key_material``): the serialized expression graph of every requested Function (so any change of the
 model's equations changes the key), ``model.key()``, the requested derivatives, ``el_tensegrity.__version__``,
 the CasADi version, the compiler's identity (first line of ``cc --version``) and flags, the unit-planning
 thresholds, the platform and :data:`CODEGEN_VERSION` — never a file name.  Parameters are a runtime input of

@@ -34,7 +34,7 @@ from .key import CacheError
 __all__ = ["probe_point", "cases", "agree", "in_process", "in_child", "Untrusted", "Crashed", "RTOL",
            "CHILD_TIMEOUT_S"]
 
-#: Relative tolerance of the compiled-vs-interpreted comparison (absolute: RTOL × max(1, max |reference|)).
+#: Relative tolerance of the compiled-vs-interpreted comparison (absolute: ``RTOL × max(1, max |reference|)``).
 RTOL = 1e-9
 #: A probe process that has not finished after this many seconds is treated as crashed (a library that
 #: hangs); it normally takes 0.3–1 s, mostly the Python start.
@@ -133,7 +133,7 @@ def cases(model, names, der, derivatives: bool) -> list[Case]:
 
 
 def agree(got: np.ndarray, want: np.ndarray, rtol: float = RTOL) -> bool:
-    """``got`` (compiled) equals ``want`` (interpreted, finite) to ``rtol`` relative to max(1, max |want|);
+    """``got`` (compiled) equals ``want`` (interpreted, finite) to ``rtol`` relative to ``max(1, max |want|)``;
     a non-finite ``got`` never agrees."""
     got, want = np.asarray(got, float), np.asarray(want, float)
     if got.shape != want.shape or not np.all(np.isfinite(got)) or not np.all(np.isfinite(want)):

@@ -222,7 +222,7 @@ class Model:
     # ------------------------------------------------------------------ accessors and aliases
     @property
     def g(self) -> ca.SX:
-        """Alias of :attr:`constraint_residual` (the rigid-member residuals, m)."""
+        """Alias of ``constraint_residual`` (the rigid-member residuals, m)."""
         return self.constraint_residual
 
     @property
@@ -309,12 +309,17 @@ def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed"
 
     Parameters
     ----------
-    topology : the tensegrity (default: :func:`~el_tensegrity.topology.icosahedron`).
-    fidelity : ``"jointed"`` (each joint a node, rigid half-bars, roll spring) or ``"lumped"`` (end nodes
+    topology
+        the tensegrity (default: :func:`~el_tensegrity.topology.icosahedron`).
+    fidelity
+        ``"jointed"`` (each joint a node, rigid half-bars, roll spring) or ``"lumped"`` (end nodes
         only, joint angle from the end-node distance, report chapters 2, 3, 5).
-    cable_law : ``"exact"`` (tension-only switch) or ``"smooth"`` (softplus of width ``Params.cable_smoothing_m``).
-    ground : include the ground plane z = 0 (Hunt–Crossley normal force, Coulomb–Stribeck friction).
-    member_contact : include the member–member contact penalty between every pair of solid segments that
+    cable_law
+        ``"exact"`` (tension-only switch) or ``"smooth"`` (softplus of width ``Params.cable_smoothing_m``).
+    ground
+        include the ground plane z = 0 (Hunt–Crossley normal force, Coulomb–Stribeck friction).
+    member_contact
+        include the member–member contact penalty between every pair of solid segments that
         share no node (:mod:`el_tensegrity.model.contact`).  Default: the value of ``ground`` (contact
         models are the simulation models; the free-space models used for model-level checks stay small).
     """

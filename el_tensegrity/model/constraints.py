@@ -3,7 +3,7 @@ r"""Rigid members as holonomic constraints, and the closed-form elimination of t
 Residuals
 ---------
 Each rigid member (a half-bar of a ``jointed`` leg; a bar in either fidelity) between nodes i and j of
-length l is the constraint
+length l is the constraint::
 
     g = (|n_j − n_i|² − l²) / (2l) = 0        (≈ the length error in m for small errors)
 

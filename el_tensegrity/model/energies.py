@@ -9,17 +9,17 @@ A term that is 0 for a model (no roll angle in ``lumped``, no ground) is ``SX(0)
 
 Terms and sources
 -----------------
-=================  ====================================================  ===============================
-term               energy                                                source
-=================  ====================================================  ===============================
-``gravity``        ``g Σ_i m_i z_i`` (m_i: row sums of M̃)               report eq 5.5
-``cable``          ``½ Σ k [d − l₀]₊²`` (tension only)                   report eq 2.2, 5.6–5.7
-``torsion``        ``½ Σ κ (α_r − α)²``                                   report eq 2.9, 5.8
-``barrier``        ``E₀ Σ [exp(p(α − α_max)) + exp(p(α_min − α))]``      report eq 6.1, written in α
-``roll``           ``½ Σ k_φ φ²`` (``jointed`` only)                      this project (not in the report)
-``ground``         ``Σ_i k_g δ_i^{n+1}/(n+1)``, δ = max(−z, 0)           this project's contact law
-``member_contact`` ``½ k_m Σ_pairs [2r − d]₊²``                          this project (not in the report)
-=================  ====================================================  ===============================
+==================  ======================================================  ================================
+term                energy                                                  source
+==================  ======================================================  ================================
+``gravity``         ``g Σ_i m_i z_i`` (m_i: row sums of M̃)                  report eq 5.5
+``cable``           ``½ Σ k [d − l₀]₊²`` (tension only)                     report eq 2.2, 5.6–5.7
+``torsion``         ``½ Σ κ (α_r − α)²``                                    report eq 2.9, 5.8
+``barrier``         ``E₀ Σ [exp(p(α − α_max)) + exp(p(α_min − α))]``        report eq 6.1, written in α
+``roll``            ``½ Σ k_φ φ²`` (``jointed`` only)                       this project (not in the report)
+``ground``          ``Σ_i k_g δ_i^{n+1}/(n+1)``, δ = max(−z, 0)             this project's contact law
+``member_contact``  ``½ k_m Σ_pairs [2r − d]₊²``                            this project (not in the report)
+==================  ======================================================  ================================
 """
 
 from __future__ import annotations

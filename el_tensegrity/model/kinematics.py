@@ -12,7 +12,7 @@ Quantities (all SX expressions in ``q``, ``v`` and ``p``)
 ---------------------------------------------------------
 * joint angle ``α_k`` — the interior angle at leg k's joint (rad, 180° = straight):
   ``jointed``: ``atan2(|u × w|, u·w)`` of the two half-bar vectors u = n_i − n_J, w = n_j − n_J;
-  ``lumped``: from the chord d = |n_j − n_i| by the law of cosines, ``α = 2 asin(d / 2l_h)`` (report
+  ``lumped``: from the chord ``d = |n_j − n_i|`` by the law of cosines, ``α = 2 asin(d / 2l_h)`` (report
   eq 2.5–2.6), as an atan2 that saturates at π;
 * roll angle ``φ_k`` (``jointed`` only) — the signed rotation, about the unit chord ``e``, of the bend
   plane (the joint's offset from the chord midpoint) from the leg's *outward* direction ``û``: the

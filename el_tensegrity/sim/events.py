@@ -65,6 +65,7 @@ class Event:
     condition: str
 
 
+#: The events :func:`~el_tensegrity.sim.simulate.simulate` locates, in the order of the module table.
 EVENTS = (
     Event("take-off", "lowest_node_height", +1, "in contact before (some node at z <= 0)"),
     Event("apex", "com_vertical_velocity", -1, "in flight; first apex of this flight phase"),

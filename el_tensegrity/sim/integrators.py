@@ -4,19 +4,19 @@ r"""The public integrator layer: named, differentiable CasADi Functions that int
 
     F(x0, u, p, T) → (x, xf, dissipated, motor_work)
 
-=================  =====================  ====================================================================
-input / output     shape                  meaning
-=================  =====================  ====================================================================
-``x0``             nx                     initial state ``[q; v]`` (m, m/s), on the constraint manifold
-``u``              nu × K                 torque-profile parameters (N·m), one column per knot, see below
-``p``              n_p                    runtime parameter vector (``model.parameters(params)``)
-``T``              1                      duration (s), > 0; differentiable like every other input
-``x``              nx × N                 states at the output grid (fractions of ``T``, last = 1)
-``xf``             nx                     final state ``x(T)``
-``dissipated``     len(DISSIPATION_TERMS) energy dissipated since ``t = 0`` by each mechanism of
-                   × N                    :data:`~el_tensegrity.model.DISSIPATION_TERMS` (rows in that order), J
-``motor_work``     nu × N                 work done by each motor since ``t = 0`` (J), ``∫ −u_k α̇_k dt``
-=================  =====================  ====================================================================
+==============  ======================  ======================================================================
+input / output  shape                   meaning
+==============  ======================  ======================================================================
+``x0``          nx                      initial state ``[q; v]`` (m, m/s), on the constraint manifold
+``u``           nu × K                  torque-profile parameters (N·m), one column per knot, see below
+``p``           n_p                     runtime parameter vector (``model.parameters(params)``)
+``T``           1                       duration (s), > 0; differentiable like every other input
+``x``           nx × N                  states at the output grid (fractions of ``T``, last = 1)
+``xf``          nx                      final state ``x(T)``
+``dissipated``  len(DISSIPATION_TERMS)  energy dissipated since ``t = 0`` by each mechanism of
+                × N                     :data:`~el_tensegrity.model.DISSIPATION_TERMS` (rows in that order), J
+``motor_work``  nu × N                  work done by each motor since ``t = 0`` (J), ``∫ −u_k α̇_k dt``
+==============  ======================  ======================================================================
 
 so that along every output the power balance ``E(x) − E(x0) + Σ dissipated − Σ motor_work = 0`` holds to
 the integration tolerance (``E`` = the model's ``energy`` Function, output ``total``).
@@ -323,16 +323,24 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
 
     Parameters
     ----------
-    model : a :class:`~el_tensegrity.model.Model`.
-    parameterisation : the torque profile's shape (default: constant torque), a
+    model
+        a :class:`~el_tensegrity.model.Model`.
+    parameterisation
+        the torque profile's shape (default: constant torque), a
         :class:`~el_tensegrity.control.TorqueParameterisation`.
-    grid : output grid — ``None`` (end of every knot interval), an integer (outputs per knot interval) or
+    grid
+        output grid — ``None`` (end of every knot interval), an integer (outputs per knot interval) or
         fractions of the duration (strictly increasing, ending at 1).
-    options : :class:`IntegratorOptions`; keyword arguments (``mode=``, ``rtol=``, ``atol=``,
+    options
+        :class:`IntegratorOptions`; keyword arguments (``mode=``, ``rtol=``, ``atol=``,
         ``linear_solver=``, ``max_num_steps=``, ``max_step=``, ``method=``, ``power_states=``) override it.
-    name : the Function's name (default ``integrate_<kind><K>``).
-    progress : show the compiler's progress if the model library has to be built first.
+    name
+        the Function's name (default ``integrate_<kind><K>``).
+    progress
+        show the compiler's progress if the model library has to be built first.
 
+    Notes
+    -----
     The Function is cached per (model, parameterisation, grid, options, name): calling this again is free.
     """
     par = TorqueParameterisation.constant() if parameterisation is None else parameterisation

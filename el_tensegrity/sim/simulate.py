@@ -192,20 +192,30 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
 
     Parameters
     ----------
-    params : a :class:`~el_tensegrity.params.Params` or the runtime parameter vector.
-    x0 : initial state ``[q; v]`` (projected onto the rigid-member constraints unless ``project=False``).
-    actuation : None (no torque), ``nu`` constant torques, a :class:`PiecewiseLinear` (or a ``(t, U)``
+    params
+        a :class:`~el_tensegrity.params.Params` or the runtime parameter vector.
+    x0
+        initial state ``[q; v]`` (projected onto the rigid-member constraints unless ``project=False``).
+    actuation
+        None (no torque), ``nu`` constant torques, a :class:`PiecewiseLinear` (or a ``(t, U)``
         table; :func:`piecewise_constant` for zero-order-hold samples) or a controller ``f(t, q, v) -> u``
         evaluated every ``control_dt`` s and held in between.
-    mode : ``"compiled"`` (generated C, cached) or ``"interpreted"`` (CasADi SX virtual machine).
-    rtol, atol : IDAS tolerances; ``atol`` one number or (positions m, velocities m/s, power integrals J);
+    mode
+        ``"compiled"`` (generated C, cached) or ``"interpreted"`` (CasADi SX virtual machine).
+    rtol, atol
+        IDAS tolerances; ``atol`` one number or (positions m, velocities m/s, power integrals J);
         ``dt_out`` the dense-output spacing (s).
-    stop_at : stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
+    stop_at
+        stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
         ``stop_delay`` s after it.
-    power_tol : relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
-    max_num_steps : IDAS steps allowed per chunk; ``max_step`` the largest step (s), None = unbounded.
-    linear_solver, power_states : see :class:`~el_tensegrity.sim.integrators.IntegratorOptions`.
-    progress : print the simulated time to stderr after every chunk.
+    power_tol
+        relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
+    max_num_steps
+        IDAS steps allowed per chunk; ``max_step`` the largest step (s), None = unbounded.
+    linear_solver, power_states
+        see :class:`~el_tensegrity.sim.integrators.IntegratorOptions`.
+    progress
+        print the simulated time to stderr after every chunk.
     """
     t_wall0 = time.perf_counter()
     t0, tf = (float(v) for v in t_span)

@@ -56,7 +56,7 @@ def certify(H, J, cable_taut, *, residual_N: float, constraint_m: float, constra
     """The certificate (a JSON-ready dict) of a point with Lagrangian Hessian ``H`` and constraint Jacobian
     ``J`` (``None`` for a point with non-finite values: every eigenvalue NaN, not stable).
 
-    Keys: ``residual_N`` (stationarity, max-norm) and ``constraint_m`` (max |c|) of the point;
+    Keys: ``residual_N`` (stationarity, max-norm) and ``constraint_m`` (``max |c|``) of the point;
     ``prestressed`` (every cable taut) and ``n_slack``; ``min_eigenvalue``, ``max_eigenvalue`` (N/m) and
     ``n_tangent_dof`` of the reduced Hessian; ``stable``; ``constraints`` (the names of the rows of ``J``).
     """

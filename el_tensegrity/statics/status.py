@@ -8,7 +8,7 @@ increasing severity (:data:`STATUSES` lists them from best to worst):
    :data:`RESIDUAL_TOL_N` (or the constraint residual above :data:`CONSTRAINT_TOL_M`);
 2. ``collapsed`` — a joint within :data:`COLLAPSE_BARRIER_MARGIN_DEG` of its lower limit (inside the
    barrier), a cable longer than :data:`COLLAPSE_CABLE_STRETCH` × its rest length, two end nodes closer
-   than :data:`COLLAPSE_NODE_DISTANCE_M`, a bend plane flipped (|roll| > :data:`COLLAPSE_ROLL_DEG`: the leg
+   than :data:`COLLAPSE_NODE_DISTANCE_M`, a bend plane flipped (``|roll|`` > :data:`COLLAPSE_ROLL_DEG`: the leg
    passed through its parallel partner), or the COM below :data:`COLLAPSE_COM_FRACTION` of its undeformed
    height;
 3. ``tipped`` — support bc: a support reaction pulling down, an end node other than the face's below the
@@ -34,20 +34,21 @@ __all__ = ["STATUSES", "INVALID_STATUSES", "StatusInputs", "Classification", "cl
            "CONSTRAINT_TOL_M", "COLLAPSE_BARRIER_MARGIN_DEG", "COLLAPSE_CABLE_STRETCH", "COLLAPSE_NODE_DISTANCE_M",
            "COLLAPSE_COM_FRACTION", "COLLAPSE_ROLL_DEG", "GROUND_TOL_M", "CONTACT_FORCE_FRACTION", "REACTION_TOL_N"]
 
-STATUSES = ("converged", "joint below ground", "tipped", "collapsed", "not converged")  # increasing severity
+#: Form-finding statuses, in increasing severity.
+STATUSES = ("converged", "joint below ground", "tipped", "collapsed", "not converged")
 #: Statuses of a failed solve: a form-finding result with one of these reports no U, h or motor work.
 INVALID_STATUSES = ("collapsed", "not converged")
 
-RESIDUAL_TOL_N = 1e-9  # stationarity residual accepted after the Newton polish (N)
-CONSTRAINT_TOL_M = 1e-10  # constraint residual accepted (m)
-COLLAPSE_BARRIER_MARGIN_DEG = 5.0  # a joint closer than this to joint_min is inside the lower barrier
-COLLAPSE_CABLE_STRETCH = 2.0  # cable longer than this × rest length: absurd deformation
-COLLAPSE_NODE_DISTANCE_M = 1e-3  # two end nodes closer than this: merged
-COLLAPSE_COM_FRACTION = 0.2  # COM below this fraction of the undeformed COM height: collapsed
-COLLAPSE_ROLL_DEG = 150.0  # |roll| beyond this: the bend plane flipped (leg through its partner)
-GROUND_TOL_M = 1e-6  # (support bc) a non-support node below z = −GROUND_TOL_M penetrates the ground
-CONTACT_FORCE_FRACTION = 1e-3  # (contact bc) a node carries load if F_N > this × robot weight
-REACTION_TOL_N = 1e-6  # (support bc) a support reaction below −REACTION_TOL_N pulls the node down
+RESIDUAL_TOL_N = 1e-9  #: stationarity residual accepted after the Newton polish (N)
+CONSTRAINT_TOL_M = 1e-10  #: constraint residual accepted (m)
+COLLAPSE_BARRIER_MARGIN_DEG = 5.0  #: a joint closer than this to joint_min is inside the lower barrier
+COLLAPSE_CABLE_STRETCH = 2.0  #: cable longer than this × rest length: absurd deformation
+COLLAPSE_NODE_DISTANCE_M = 1e-3  #: two end nodes closer than this: merged
+COLLAPSE_COM_FRACTION = 0.2  #: COM below this fraction of the undeformed COM height: collapsed
+COLLAPSE_ROLL_DEG = 150.0  #: ``|roll|`` beyond this: the bend plane flipped (leg through its partner)
+GROUND_TOL_M = 1e-6  #: (support bc) a non-support node below z = −GROUND_TOL_M penetrates the ground
+CONTACT_FORCE_FRACTION = 1e-3  #: (contact bc) a node carries load if F_N > this × robot weight
+REACTION_TOL_N = 1e-6  #: (support bc) a support reaction below −REACTION_TOL_N pulls the node down
 
 
 @dataclass(frozen=True)

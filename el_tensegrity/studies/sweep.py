@@ -11,7 +11,7 @@ every grid point (``params = base.replace(field=value, ...)``) and returns a :cl
 * ``executor``: anything with the :class:`concurrent.futures.Executor` interface (``submit`` returning
   futures) — e.g. a ``ThreadPoolExecutor``, a Dask ``distributed.Client.get_executor()`` or an MPI pool —
   is used as given and not shut down.  Default: a local ``ProcessPoolExecutor`` with ``max_workers=2``.
-  Each worker process builds the model and its solvers once (:func:`statics.get_solver` caches per
+  Each worker process builds the model and its solvers once (:func:`~el_tensegrity.statics.get_solver` caches per
   process, by the model's content) and reuses them for all its points.
 * A point that raises is recorded with its ``error`` message; the sweep goes on.  Progress (points done,
   rate, ETA, errors) is shown on stderr by :func:`el_tensegrity.progress.progress_bar`.

@@ -62,16 +62,22 @@ class Topology:
 
     Parameters
     ----------
-    nodes : (n, 3) array, m
-        Reference coordinates of the end nodes.  Their geometry gives the bar lengths and the leg
+    nodes
+        (n, 3) array (m): reference coordinates of the end nodes.  Their geometry gives the bar lengths and the leg
         directions; leg lengths come from the parameters (the model rescales legs to their rest shape).
-    legs, bars, cables : sequences of (i, j) node index pairs (0-based).
+    legs, bars, cables
+        sequences of (i, j) node index pairs (0-based).
     name : str
-    pairs : parallel leg pairs (detected when not given).
-    node_labels : one identifier-like label per node (default ``"n01"``, ``"n02"``, …).
-    rest_face : 3 node indices of a hull face the structure stands on by default (see
+        the structure's name.
+    pairs
+        parallel leg pairs (detected when not given).
+    node_labels
+        one identifier-like label per node (default ``"n01"``, ``"n02"``, …).
+    rest_face
+        3 node indices of a hull face the structure stands on by default (see
         :attr:`default_face`); must be a face of the convex hull of ``nodes``.
-    leg_labels : one label per leg (default from the node labels, ``"1-7"`` for the icosahedron's first leg).
+    leg_labels
+        one label per leg (default from the node labels, ``"1-7"`` for the icosahedron's first leg).
     """
 
     nodes: np.ndarray
