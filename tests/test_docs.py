@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import io
+import json
 import math
 import pkgutil
 import re
@@ -155,6 +156,46 @@ def test_step_parser_pairs_code_with_output_and_markers():
     a, b = tutorial_steps(page)
     assert (a.code, a.output, a.slow) == ("print(1)", "1", False)
     assert (b.code, b.output, b.slow) == ("x = 2", None, True)     # prose between: not its output
+
+
+@pytest.mark.slow
+def test_landing_page_quick_path_runs(tmp_path, monkeypatch):
+    steps = tutorial_steps((DOCS / "index.md").read_text())
+    assert steps
+    run_steps(steps, tmp_path, monkeypatch)
+
+
+# ---------------------------------------------------------------------------------------------- validation
+def test_validation_figures_quick_mode_runs_and_shows_what_the_page_claims(tmp_path):
+    """The script behind docs/validation.md, on short runs: every quick check writes its figure and
+    numbers, and the numbers satisfy the bounds the page and the tests state."""
+    mod = _load("make_validation_figures")
+    assert mod.main(["--quick", "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "validation_results.json").read_text())
+    assert set(res) == set(mod.QUICK)
+    for name, r in res.items():
+        if "figure" in r:
+            assert (tmp_path / r["figure"]).stat().st_size > 10_000, name
+    assert max(r["drift_rel_max"] for r in res["energy"]["rows"].values()) < 1e-8
+    assert res["energy"]["rows"]["jointed"]["constraint_max_m"] < 1e-9
+    assert res["power"]["rows"]["1e-06"]["relative"] < 1e-4
+    assert res["momentum"]["rows"]["dP_max"] < 1e-8 and res["momentum"]["rows"]["dL_max"] < 1e-8
+    assert all(abs(r["rel_error"]) < 1e-4 for r in res["pendulum"]["rows"].values())
+    assert all(abs(r["simulated"] - r["analytic"]) <= 2e-3 * max(abs(r["analytic"]), 1e-12)
+               for r in res["flight"]["rows"].values() if r["analytic"])
+    assert all(r["max_abs_diff_m_s2"] <= 1e-9 * r["max_acc_m_s2"] for r in res["oracle"]["rows"].values())
+
+
+def test_validation_page_has_a_generated_block_for_every_check():
+    mod = _load("make_validation_figures")
+    text = (DOCS / "validation.md").read_text()
+    blocks = dict(re.findall(r"<!-- BEGIN validation:(\w+) -->\n(.*?)<!-- END validation:\1 -->", text, re.S))
+    assert set(blocks) == set(mod.CHECKS)
+    empty = sorted(n for n, b in blocks.items() if not b.strip())
+    assert not empty, f"run python docs/make_validation_figures.py --only {','.join(empty)}"
+    for name in blocks:
+        if f"figures/validation_{name}.png" in text:
+            assert (DOCS / "figures" / f"validation_{name}.png").exists(), name
 
 
 # ---------------------------------------------------------------------------------------------- CLI page
