@@ -15,6 +15,7 @@ The site itself is built by ``.ci/run`` (``sphinx-build -W``), which needs the `
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib.util
 import io
 import json
@@ -120,6 +121,14 @@ def run_steps(steps: list[Step], where: Path, monkeypatch) -> None:
 
 
 TUTORIAL = DOCS / "tutorial.md"
+
+
+@pytest.fixture(autouse=True)
+def _collect_garbage():
+    """The executed pages build models; collect them here, so later tests that count the models alive in
+    the simulation layer's weak cache see only their own."""
+    yield
+    gc.collect()
 
 
 def test_tutorial_steps_are_short_and_checked():
