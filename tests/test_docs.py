@@ -207,6 +207,15 @@ def test_validation_page_has_a_generated_block_for_every_check():
             assert (DOCS / "figures" / f"validation_{name}.png").exists(), name
 
 
+def test_every_test_the_validation_page_cites_exists():
+    text = (DOCS / "validation.md").read_text()
+    cited = set(re.findall(r"\b(test_[a-z0-9_]+)\b(?!\.py)", text))
+    defined = set()
+    for f in (ROOT / "tests").glob("test_*.py"):
+        defined |= set(re.findall(r"^def (test_\w+)", f.read_text(), re.M))
+    assert cited and not sorted(cited - defined), sorted(cited - defined)
+
+
 # ---------------------------------------------------------------------------------------------- CLI page
 def _load(name: str):
     spec = importlib.util.spec_from_file_location(name, DOCS / f"{name}.py")
