@@ -16,13 +16,19 @@ library) are left as plain text, since the build runs without network access to 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import inspect
 import os
+import pkgutil
 import sys
 from pathlib import Path
 
+from docutils import nodes
+from docutils.parsers.rst import Directive
+from docutils.statemachine import ViewList
 from sphinx.ext.napoleon import Config as NapoleonConfig
 from sphinx.ext.napoleon.docstring import NumpyDocstring
+from sphinx.util.nodes import nested_parse_with_titles
 
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
@@ -189,7 +195,47 @@ def _numpy_sections(app, what, name, obj, options, lines):
     lines[:] = NumpyDocstring(lines, _NAPOLEON, app, what, name, obj, options).lines()
 
 
+class LayerModules(Directive):
+    """``.. layer-modules:: el_tensegrity.sim`` — a section with ``automodule :members:`` for every public
+    submodule of a package: first those listed in the content (one per line, in that order, optionally
+    followed by extra autodoc options separated by ``;``, e.g. ``:special-members: __call__``), then every other
+    submodule whose name does not start with ``_``, alphabetically.  A module added to a layer is on its
+    API page without editing the page."""
+
+    required_arguments = 1
+    has_content = True
+
+    def run(self):
+        package = self.arguments[0]
+        listed = []
+        for line in self.content:
+            if line.strip():
+                name, _, opts = line.strip().partition(" ")
+                listed.append((name, opts.strip()))
+        pkg = importlib.import_module(package)
+        found = sorted(i.name for i in pkgutil.iter_modules(pkg.__path__) if not i.name.startswith("_"))
+        names = [n for n, _ in listed]
+        missing = [n for n in names if n not in found and not importlib.util.find_spec(f"{package}.{n}")]
+        if missing:
+            raise self.error(f"layer-modules {package}: no submodule {missing}")
+        order = listed + [(n, "") for n in found if n not in names]
+        rst = ViewList()
+        src = self.state.document.current_source
+        for name, opts in order:
+            full = f"{package}.{name}"
+            title = f"``{full}``"
+            lines = [title, "-" * len(title), "", f".. automodule:: {full}", "   :members:"]
+            lines += [f"   {o.strip()}" for o in opts.split(";") if o.strip()] + [""]
+            for ln in lines:
+                rst.append(ln, src)
+        node = nodes.section()
+        node.document = self.state.document
+        nested_parse_with_titles(self.state, rst, node)
+        return node.children
+
+
 def setup(app):
+    app.add_directive("layer-modules", LayerModules)
     app.connect("autodoc-process-docstring", _numpy_sections)
     app.connect("missing-reference", _resolve_reexport)
     app.connect("warn-missing-reference", _ignore_external)

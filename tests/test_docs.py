@@ -288,8 +288,12 @@ def _public_modules() -> set[str]:
 
 
 def test_every_public_module_is_in_the_api_reference():
-    documented = set()
+    """Each layer (and module beside them) has its page; ``layer-modules`` (docs/conf.py) puts every public
+    submodule of a package on it."""
+    documented, whole = set(), set()
     for page in (DOCS / "api").glob("*.rst"):
-        documented |= set(re.findall(r"^\.\. automodule:: (\S+)", page.read_text(), re.M))
-    missing = sorted(_public_modules() - documented)
-    assert not missing, f"add {missing} to a page of docs/api/"
+        text = page.read_text()
+        documented |= set(re.findall(r"^\.\. automodule:: (\S+)", text, re.M))
+        whole |= set(re.findall(r"^\.\. layer-modules:: (\S+)", text, re.M))
+    missing = sorted(m for m in _public_modules() - documented if m.rsplit(".", 1)[0] not in whole)
+    assert not missing, f"add {missing} to a page of docs/api/ (a new layer: a page like docs/api/sim.rst)"
