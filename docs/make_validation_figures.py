@@ -7,7 +7,7 @@ between the ``<!-- BEGIN validation:<name> -->`` / ``<!-- END … -->`` markers 
 (a temporary folder by default) and leaves the docs untouched: ``tests/test_docs.py`` runs it.
 The same claims are asserted by the tests named on the page; this script shows them.
 
-Checks (``--only``): energy, power, momentum, pendulum, flight, oracle — quick and full; compiled,
+Checks (``--only``): energy, power, momentum, pendulum, flight, derivatives, oracle — quick and full; compiled,
 convergence, solve_ivp, compiled_sim, c_export, mujoco — full only (they compile libraries, the
 ground-contact robot's among them; ``mujoco`` is skipped when the package is not installed).
 """
@@ -280,6 +280,37 @@ def check_oracle(out: Path, quick: bool) -> dict:
     return {"rows": rows}
 
 
+def check_derivatives(out: Path, quick: bool) -> dict:
+    """Automatic differentiation against central finite differences: the gradient of the potential energy
+    (every term, ground and member contact included) and directional derivatives of the ODE's Jacobian,
+    robot with ground, its lowest node 1 mm in the ground, both fidelities."""
+    import casadi as ca
+
+    params = et.preset("optimal")
+    rows = {}
+    for fid in ("jointed",) if quick else ("jointed", "lumped"):
+        m = et.build_model(fidelity=fid, ground=True)
+        p = m.parameters(params)
+        q, v = perturbed_state(m, p, seed=3, scale=2e-3, compress=0.97)
+        q = q - np.array([0.0, 0.0, q[2::3].min() + 1e-3] * m.n_nodes)   # the lowest node 1 mm in the ground
+        V = m["potential"]
+        dV = V(q, p)[1].full().ravel()
+        h = 1e-7
+        eye = np.eye(m.nq)
+        fd = np.array([(float(V(q + h * e, p)[0]) - float(V(q - h * e, p)[0])) / (2 * h) for e in eye])
+        x, u = np.r_[q, v], np.array([3.0, -2.0, 1.0, 0.5, 0.0, 4.0])
+        J = ca.Function("J", [m.x, m.u, m.p], [ca.jacobian(m["ode"](m.x, m.u, m.p), m.x)])(x, u, p).full()
+        rng = np.random.default_rng(0)
+        worst_j = 0.0
+        for _ in range(2 if quick else 8):
+            d = rng.normal(size=x.size)
+            fdj = (m["ode"](x + h * d, u, p).full() - m["ode"](x - h * d, u, p).full()).ravel() / (2 * h)
+            worst_j = max(worst_j, float(np.linalg.norm(J @ d - fdj) / max(1.0, np.linalg.norm(fdj))))
+        rows[fid] = {"grad_rel": float(np.abs(dV - fd).max() / max(1.0, np.abs(fd).max())),
+                     "grad_scale_N": float(np.abs(fd).max()), "jac_rel": worst_j}
+    return {"rows": rows}
+
+
 def check_compiled(out: Path, quick: bool) -> dict:
     """Compiled C (the content-hash cache), interpreted SX and deserialised ``.casadi`` Functions of the
     3-bar prism with ground at a random state: every output of every Function."""
@@ -480,7 +511,7 @@ def check_mujoco(out: Path, quick: bool) -> dict:
 
 
 QUICK = {"energy": check_energy, "power": check_power, "momentum": check_momentum, "pendulum": check_pendulum,
-         "flight": check_flight, "oracle": check_oracle}
+         "flight": check_flight, "derivatives": check_derivatives, "oracle": check_oracle}
 FULL = {"compiled": check_compiled, "convergence": check_convergence, "solve_ivp": check_solve_ivp, "compiled_sim": check_compiled_sim,
         "c_export": check_c_export, "mujoco": check_mujoco}
 CHECKS = {**QUICK, **FULL}
@@ -523,6 +554,9 @@ def render(name: str, res: dict) -> str:
                       [[k, f"{v['analytic']:.6g}", f"{v['simulated']:.6g}",
                         _e(abs(v["simulated"] / v["analytic"] - 1)) if v["analytic"] else "—"]
                        for k, v in r.items()])
+    if name == "derivatives":
+        return _table(["fidelity", "∂V/∂q: AD vs central FD (relative)", "largest force", "ODE Jacobian · d vs FD (relative)"],
+                      [[f, _e(v["grad_rel"]), f"{v['grad_scale_N']:.1f} N", _e(v["jac_rel"])] for f, v in r.items()])
     if name == "oracle":
         return _table(["state", "max |a_CasADi − a_NumPy|", "max |a|", "relative"],
                       [[k, _e(v["max_abs_diff_m_s2"]) + " m/s²", f"{v['max_acc_m_s2']:.1f} m/s²",

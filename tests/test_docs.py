@@ -193,6 +193,7 @@ def test_validation_figures_quick_mode_runs_and_shows_what_the_page_claims(tmp_p
     assert all(abs(r["simulated"] - r["analytic"]) <= 2e-3 * max(abs(r["analytic"]), 1e-12)
                for r in res["flight"]["rows"].values() if r["analytic"])
     assert all(r["max_abs_diff_m_s2"] <= 1e-9 * r["max_acc_m_s2"] for r in res["oracle"]["rows"].values())
+    assert all(r["grad_rel"] < 1e-6 and r["jac_rel"] < 1e-5 for r in res["derivatives"]["rows"].values())
 
 
 def test_validation_page_has_a_generated_block_for_every_check():
