@@ -73,7 +73,6 @@ html_theme = "furo"
 html_title = f"el_tensegrity {release}"
 html_static_path: list[str] = []
 html_show_sourcelink = False
-pygments_style = "sphinx"
 
 _PACKAGE = "el_tensegrity"
 

@@ -32,6 +32,7 @@ import el_tensegrity
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 MAX_STEP_LINES = 10
+MAX_LINE_WIDTH = 88   # what the site shows without a horizontal scroll bar
 
 
 # ---------------------------------------------------------------------------------------------- tutorial
@@ -137,6 +138,8 @@ def test_tutorial_steps_are_short_and_checked():
     for s in steps:
         assert s.n_lines <= MAX_STEP_LINES, f"docs/tutorial.md line {s.line}: {s.n_lines} lines > {MAX_STEP_LINES}"
         assert s.output is not None, f"docs/tutorial.md line {s.line}: a step without its printed output"
+        wide = [ln for ln in s.code.splitlines() if len(ln) > MAX_LINE_WIDTH]
+        assert not wide, f"docs/tutorial.md line {s.line}: lines wider than {MAX_LINE_WIDTH}: {wide}"
     assert any(not s.slow for s in steps) and any(s.slow for s in steps)
 
 
