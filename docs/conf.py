@@ -20,6 +20,7 @@ import importlib.util
 import inspect
 import os
 import pkgutil
+import re
 import sys
 from pathlib import Path
 
@@ -68,6 +69,8 @@ autodoc_preserve_defaults = True
 autodoc_mock_imports = ["mujoco"]
 
 nitpicky = True
+# a code block whose lexer fails (e.g. JSON with an ellipsis) is shown as plain text: cosmetic, not an error
+suppress_warnings = ["misc.highlighting_failure"]
 
 html_theme = "furo"
 html_title = f"el_tensegrity {release}"
@@ -188,10 +191,35 @@ _NAPOLEON = NapoleonConfig(napoleon_google_docstring=False, napoleon_numpy_docst
                            napoleon_use_rtype=False)
 
 
+#: NumPy sections whose entries are ``name : …`` lines
+_FIELD_SECTIONS = {"parameters", "other parameters", "attributes", "keyword arguments"}
+_FIELD = re.compile(r"^(\s*)([A-Za-z_*][\w*]*(?:\s*,\s*[A-Za-z_*][\w*]*)*) : (.+)$")
+
+
+def _descriptions_not_types(lines: list[str]) -> list[str]:
+    """This package writes parameter entries as ``name : what it is`` (a description, often with a unit
+    and a default), where the NumPy standard reads ``name : type``.  Rewrite such entries to the standard's
+    ``name`` + indented description, so the text is not cross-referenced as a type."""
+    out, in_fields, indent = [], False, None
+    for k, line in enumerate(lines):
+        nxt = lines[k + 1] if k + 1 < len(lines) else ""
+        if nxt.strip() and set(nxt.strip()) == {"-"} and len(nxt.strip()) >= 3:
+            in_fields = line.strip().lower() in _FIELD_SECTIONS
+            indent = len(line) - len(line.lstrip())
+            out.append(line)
+            continue
+        m = _FIELD.match(line) if in_fields else None
+        if m and len(m.group(1)) == indent:
+            out += [m.group(1) + m.group(2), m.group(1) + "    " + m.group(3)]
+        else:
+            out.append(line)
+    return out
+
+
 def _numpy_sections(app, what, name, obj, options, lines):
     if what in ("attribute", "data", "property"):
         return
-    lines[:] = NumpyDocstring(lines, _NAPOLEON, app, what, name, obj, options).lines()
+    lines[:] = NumpyDocstring(_descriptions_not_types(lines), _NAPOLEON, app, what, name, obj, options).lines()
 
 
 class LayerModules(Directive):
