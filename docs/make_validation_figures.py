@@ -71,14 +71,14 @@ def check_energy(out: Path, quick: bool) -> dict:
     """Passive, undamped motion of the robot in free flight (both fidelities): total energy and half-bar
     lengths along a CVODES Adams run at rtol 1e-11 from a random state near the rest shape."""
     params = et.preset("optimal")
-    duration = 0.2 if quick else 2.0
+    duration = 0.1 if quick else 2.0
     fig, (ax1, ax2) = _fig()
     rows = {}
     for fid in ("jointed", "lumped"):
         m = et.build_model(fidelity=fid)
         p = m.parameters(undamped(params))
         q, v = perturbed_state(m, p, seed=10, speed=0.3)
-        t = np.linspace(0.0, duration, 201)
+        t = np.linspace(0.0, duration, 41 if quick else 201)
         tr = integrate(m, np.r_[q, v], p, t, method="adams", rtol=1e-11, atol=1e-12)
         E = np.array([float(m["energy"](x[:m.nq], x[m.nq:], p)[-1]) for x in tr.x])
         T = np.array([float(m["energy"](x[:m.nq], x[m.nq:], p)[0]) for x in tr.x])
