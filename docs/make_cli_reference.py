@@ -98,12 +98,12 @@ def _synopsis(prog: str, parser: argparse.ArgumentParser) -> str:
 
 
 def _module_text(parser: argparse.ArgumentParser) -> str:
-    """The sub-command module's docstring after its first line (the details the one-line help omits)."""
+    """The sub-command module's docstring after its first paragraph (the summary, which the one-line help
+    repeats): the details the help omits."""
     run = parser.get_default("_run")
     mod = importlib.import_module(run.__module__) if run is not None else None
-    doc = (mod.__doc__ or "").strip().split("\n")
-    body = "\n".join(doc[1:]).strip()
-    return _md(body)
+    paragraphs = (mod.__doc__ or "").strip().split("\n\n")
+    return _md("\n\n".join(paragraphs[1:]).strip())
 
 
 def render() -> str:
