@@ -22,7 +22,8 @@ instant:
 
   which is the line for the quadrant the torque is in (``τ̂₊ > 0`` only for ``τ > 0``, then ``ŝ₊ > 0`` only
   while driving), admits ``τ = 0`` at any speed (a free-wheeling or disengaged motor) and is continuously
-  differentiable in ``τ``;
+  differentiable in ``τ``; when braking it reduces to ``|τ| ≤ τ_stall``, which the torque bound implies
+  for every real gear-motor (``τ_max ≤ τ_stall``);
 * the power bound in both quadrants: ``−1 ≤ τ s / P_max ≤ 1`` (driving and braking).
 
 ``ideal`` leaves only the bounds: an ideal source can pump kilowatts into the legs within milliseconds, so an

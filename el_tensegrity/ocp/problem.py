@@ -116,6 +116,8 @@ class JumpOCP:
                  joint_limit_tolerance_deg: float = 2.0, clearance: float = 0.0, no_slip: float | None = None,
                  airborne: float = 1e-3, samples: int = 4, options: IntegratorOptions | None = None,
                  progress: bool = False):
+        # the construction arguments: a worker process rebuilds the same problem from them (multi-start)
+        self.init_kw = {k: v for k, v in locals().items() if k not in ("self", "model", "params", "progress")}
         if not getattr(model, "ground", False):
             raise ValueError("the jump OCP needs a model with the ground: build_model(..., ground=True)")
         if objective not in OBJECTIVES:
@@ -176,16 +178,17 @@ class JumpOCP:
         self.set_parameters(params)
 
     # ------------------------------------------------------------------ numeric parameters
-    def set_parameters(self, params) -> np.ndarray:
-        """Runtime vector, start state and rest COM for ``params`` (a Params or a vector ``p``): form finding of
-        the rest state (and of the compressed state for the release phase) on the contact model.  Returns
-        ``par`` and keeps it as :attr:`par`."""
+    def start_state(self, params) -> dict:
+        """The start of the jump for ``params`` (a Params or a vector ``p``), without changing the problem:
+        form finding on the contact model of the rest state on the face (and, for the release phase, of the
+        static compressed state with the hold torque).  Keys ``p``, ``x0``, ``q_rest``, ``com_rest``,
+        ``hold_torque``, ``tau_max``, ``par``."""
         m = self.model
         p = np.asarray(params, float).ravel() if isinstance(params, np.ndarray) else m.parameters(params)
         if p.size != self.n_p:
             raise ValueError(f"parameter vector has {p.size} entries, the model expects {self.n_p}")
         vals = m.layout.unpack(p)
-        self.tau_max = float(vals["motor_torque_limit"][0])
+        tau_max = float(vals["motor_torque_limit"][0])
         S = get_solver(m.fidelity, "contact", self.face, model=m)
         rest = S.solve(p, None)
         if rest.status in ("collapsed", "not converged"):
@@ -193,21 +196,27 @@ class JumpOCP:
         q_rest = np.asarray(rest.q, float)
         com_rest = m["com"](q_rest, np.zeros(m.nq), p)[0].full().ravel()
         if self.phase == "release":
-            tau = self.tau_max if self._hold_torque is None else float(self._hold_torque)
-            lo, hi = self.actuator.torque_bounds(self.tau_max)
+            tau = tau_max if self._hold_torque is None else float(self._hold_torque)
+            lo, hi = self.actuator.torque_bounds(tau_max)
             if not (lo <= tau <= hi):
                 raise ValueError(f"hold_torque = {tau} N·m is not allowed: the {self.actuator.kind} actuator "
                                  f"allows [{lo}, {hi}] N·m")
-            comp = S.solve(p, tau, q0=q_rest, torque_limit=self.tau_max)
+            comp = S.solve(p, tau, q0=q_rest, torque_limit=tau_max)
             if comp.status in ("collapsed", "not converged"):
                 raise RuntimeError(f"the compressed state at {tau} N·m is {comp.status}")
-            q0 = np.asarray(comp.q, float)
-            self.hold_torque = tau
+            q0, hold = np.asarray(comp.q, float), tau
         else:
-            q0, self.hold_torque = q_rest, 0.0
-        self.p, self.q_rest, self.com_rest = p, q_rest, com_rest
-        self.x0 = np.r_[q0, np.zeros(m.nq)]
-        self.par = np.r_[self.x0, com_rest, p]
+            q0, hold = q_rest, 0.0
+        x0 = np.r_[q0, np.zeros(m.nq)]
+        return {"p": p, "x0": x0, "q_rest": q_rest, "com_rest": com_rest, "hold_torque": hold, "tau_max": tau_max,
+                "par": np.r_[x0, com_rest, p]}
+
+    def set_parameters(self, params) -> np.ndarray:
+        """Make ``params`` (a Params or a vector ``p``) the problem's parameters (:meth:`start_state`); returns
+        ``par`` and keeps it as :attr:`par`."""
+        st = self.start_state(params)
+        self.tau_max, self.hold_torque = st["tau_max"], st["hold_torque"]
+        self.p, self.q_rest, self.com_rest, self.x0, self.par = st["p"], st["q_rest"], st["com_rest"], st["x0"], st["par"]
         return self.par
 
     def unpack_par(self, par):

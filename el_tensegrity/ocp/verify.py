@@ -1,0 +1,94 @@
+r"""Verification of an optimised profile by re-simulation with the full simulator.
+
+An optimum found through the OCP's integrators (rtol 1e-5, path constraints at a few samples per knot
+interval) is only trusted once :func:`el_tensegrity.sim.simulate` — a different code path: adaptive chunks,
+dense output, event location — reproduces it at a tight tolerance (default rtol 1e-9):
+
+* the **apex**: the re-simulated apex rise (located apex event, :func:`el_tensegrity.scenarios.jumps.jump_metrics`)
+  against the optimiser's prediction (ballistic apex of the push-off's final state, or the integrated apex);
+* the **bounds and the envelope at every output sample** of the dense output (``dt_out``, default 0.1 ms):
+  the piecewise-linear torque is evaluated exactly at each sample and checked against the actuator's torque
+  bounds and, with the envelope on, the DC-motor torque–speed line and power bound at the joint speed
+  ``α̇`` of that sample (:func:`~el_tensegrity.ocp.actuators.envelope_violation`);
+* the **power balance** ``E(t) − E(0) + Σ D(t) − W(t) = 0`` of the re-simulation (relative residual);
+* optionally the **contact stiffnesses**: the apex re-simulated with the ground and member-contact stiffnesses
+  both scaled by each factor (default ×0.5 and ×2), from the start state form-found for those parameters —
+  an optimum that lives on a contact artefact moves by much more than the 2 % the issue allows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scenarios.jumps import jump_metrics
+from ..sim import simulate
+from .actuators import envelope_violation, torque_bound_violation
+
+__all__ = ["resimulate", "verify", "CONTACT_STIFFNESSES"]
+
+#: The contact stiffnesses scaled together by the robustness check.
+CONTACT_STIFFNESSES = ("ground_stiffness", "member_contact_stiffness")
+
+
+def _scaled(ocp, factor: float) -> np.ndarray:
+    vals = ocp.model.layout.unpack(ocp.p)
+    vals = {k: v.copy() for k, v in vals.items()}
+    for k in CONTACT_STIFFNESSES:
+        vals[k] = vals[k] * factor
+    return ocp.model.layout.pack(vals)
+
+
+def resimulate(ocp, z, p=None, *, rtol: float = 1e-9, atol: float = 1e-10, dt_out: float = 1e-4,
+               after: float = 1.5, progress: bool = False) -> tuple:
+    """Simulate the profile ``z`` of ``ocp`` with :func:`~el_tensegrity.sim.simulate` from the start state of
+    ``p`` (default the problem's parameters) up to the apex.  Returns ``(result, metrics, start)`` with the
+    scenario metrics of :func:`~el_tensegrity.scenarios.jumps.jump_metrics` (release at the end of the
+    wind-up) and the start state dict of :meth:`JumpOCP.start_state`."""
+    st = {"p": ocp.p, "x0": ocp.x0, "q_rest": ocp.q_rest, "com_rest": ocp.com_rest} if p is None \
+        else ocp.start_state(p)
+    table = ocp.table(z)
+    T_end = ocp.end_time(z)
+    t_rel = ocp.profile.wind_up_time(z, ocp.T_max)
+    res = simulate(ocp.model, st["p"], st["x0"], table, (0.0, T_end + after), rtol=rtol, atol=atol, dt_out=dt_out,
+                   stop_at="apex", progress=progress)
+    x_rest = np.r_[st["q_rest"], np.zeros(ocp.model.nq)]
+    m = jump_metrics(ocp.model, st["p"], res, float(st["com_rest"][2]), t_rel, x_rest=x_rest)
+    return res, m, st
+
+
+def _sample_checks(ocp, res) -> dict:
+    """Torque bounds and envelope at every output sample of a re-simulation (exact for piecewise-linear
+    torque: the table is evaluated at each sample)."""
+    pair = list(ocp.pair)
+    tau = np.asarray(res.u, float)[:, pair]
+    probe = ocp._probe.map(res.x.shape[0])
+    rate = probe(res.x.T, ocp.p)[1].full()[pair, :].T  # α̇ of the pair (rad/s), N × 2
+    vals = ocp.model.layout.unpack(ocp.p)
+    out = {"torque_bounds_Nm": torque_bound_violation(tau, ocp.actuator, ocp.tau_max), "samples": int(tau.shape[0])}
+    ev = envelope_violation(tau, rate, float(vals["motor_stall_torque"][0]), float(vals["motor_no_load_speed"][0]),
+                            float(vals["motor_power_limit"][0]))
+    out.update({"speed_line_Nm": ev["speed_line_Nm"], "power_W": ev["power_W"],
+                "max_driving_power_W": ev["max_driving_power_W"], "max_braking_power_W": ev["max_braking_power_W"],
+                "max_joint_speed_rad_s": float(np.max(np.abs(rate))), "envelope_applies": ocp.actuator.envelope})
+    return out
+
+
+def verify(ocp, z, predicted_apex: float, *, rtol: float = 1e-9, stiffness_factors=(0.5, 2.0),
+           progress: bool = False) -> dict:
+    """Re-simulate ``z`` (see the module docstring); returns a JSON-ready dict: ``metrics`` (the re-simulated
+    jump), ``apex_rise_m``, ``apex_error_rel`` against ``predicted_apex``, ``samples`` (bounds and envelope at
+    every output sample), ``power_balance_relative`` and ``contact_stiffness`` (one row per factor)."""
+    res, m, _ = resimulate(ocp, z, rtol=rtol, progress=progress)
+    h = float(m["apex_rise_m"])
+    out = {"rtol": rtol, "apex_rise_m": h, "apex_error_rel": (h - predicted_apex) / abs(predicted_apex)
+           if predicted_apex else None, "apex_reached": bool(m.get("apex_reached")),
+           "power_balance_relative": float(res.power_balance_relative),
+           "power_balance_residual_J": float(res.power_balance_residual_J),
+           "samples": _sample_checks(ocp, res), "metrics": m}
+    rows = []
+    for f in stiffness_factors or ():
+        _, mf, _ = resimulate(ocp, z, _scaled(ocp, f), rtol=max(rtol, 1e-8), progress=progress)
+        rows.append({"factor": float(f), "parameters": list(CONTACT_STIFFNESSES), "apex_rise_m": mf["apex_rise_m"],
+                     "change_rel": mf["apex_rise_m"] / h - 1 if h else None})
+    out["contact_stiffness"] = rows
+    return out
