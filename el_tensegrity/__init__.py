@@ -24,3 +24,12 @@ from .topology import Topology, TopologyError, icosahedron, prism  # noqa: F401,
 from .model import Model, build_model  # noqa: F401,E402
 from .codegen.export import export  # noqa: F401,E402
 from .scenarios.jump import jump  # noqa: F401,E402
+
+
+def __getattr__(name):
+    # the optimal-control layer (et.ocp.best_jump) is imported on first use: `import el_tensegrity` stays light
+    if name == "ocp":
+        import importlib
+
+        return importlib.import_module(".ocp", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

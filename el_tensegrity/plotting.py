@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 __all__ = ["plot_structure", "plot_jump", "plot_jump_summary", "plot_sweep", "save_figure_atomic", "LEG_STYLES",
+           "plot_ocp_trajectories", "plot_knot_convergence",
            "leg_style"]
 
 #: One (colour, line style, width) per leg, repeated cyclically: distinct colours *and* dash patterns with
@@ -321,3 +322,75 @@ def plot_jump_summary(traj, path, title: str | None = None):
     finally:
         plt.close(fig)
     return Path(path)
+
+
+def plot_ocp_trajectories(runs: dict, path, title: str | None = None) -> None:
+    """Baseline and optimised jumps overlaid (one colour per run, solid/dashed for the two motors of the
+    jumping pair): torque, joint angle, joint speed, motor power and COM height over time, the release
+    marked.  ``runs``: label → the dict of :func:`el_tensegrity.ocp.verify.traces`.  Written atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = (("torque_Nm", "torque τ (N·m)", 1.0), ("joint_angle_rad", "joint angle α (deg)", 180 / math.pi),
+              ("joint_speed_rad_s", "joint speed α̇ (rad/s)", 1.0), ("motor_power_W", "motor power −τα̇ (W)", 1.0))
+    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    colours = ("tab:gray", "tab:red", "tab:blue", "tab:green", "tab:purple")
+    for j, (label, tr) in enumerate(runs.items()):
+        c = colours[j % len(colours)]
+        t = np.asarray(tr["t_s"])
+        for ax, (key, ylabel, f) in zip(axes, panels):
+            y = np.asarray(tr[key]) * f
+            for k in range(y.shape[1]):
+                ax.plot(t, y[:, k], color=c, ls="-" if k == 0 else "--", lw=1.4 if k == 0 else 1.0,
+                        label=label if k == 0 else None)
+            ax.set_ylabel(ylabel)
+        com = np.asarray(tr["com_m"])
+        rise = tr.get("apex_rise_m")
+        axes[4].plot(t, (com[:, 2] - tr.get("rest_com_height_m", com[0, 2])) * 100, color=c,
+                     label=f"{label}" + (f": apex rise {rise * 100:.1f} cm" if rise is not None else ""))
+        if tr.get("release_s"):
+            for ax in axes:
+                ax.axvline(tr["release_s"], color=c, ls=":", lw=0.8)
+    axes[4].set_ylabel("COM rise above rest (cm)")
+    axes[4].set_xlabel("time (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="best")
+    axes[4].legend(fontsize=8, loc="best")
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    try:
+        save_figure_atomic(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
+
+
+def plot_knot_convergence(rows, path, title: str | None = None) -> None:
+    """Optimised apex rise (predicted and re-simulated) against the number of knots per phase.
+    ``rows``: dicts with ``knots``, ``predicted_m``, ``verified_m`` and ``label`` (one line per label)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    labels = sorted({r["label"] for r in rows})
+    for lab in labels:
+        rr = sorted((r for r in rows if r["label"] == lab), key=lambda r: r["knots"])
+        k = [r["knots"] for r in rr]
+        ax.plot(k, [r["predicted_m"] * 100 for r in rr], "o-", label=f"{lab}: optimiser")
+        ax.plot(k, [(r["verified_m"] or np.nan) * 100 for r in rr], "x--", label=f"{lab}: re-simulated")
+    ax.set_xlabel("knots per phase")
+    ax.set_ylabel("apex COM rise (cm)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    try:
+        save_figure_atomic(fig, path, dpi=110)
+    finally:
+        plt.close(fig)

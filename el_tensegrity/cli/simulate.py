@@ -25,6 +25,10 @@ def add_arguments(ap) -> None:
                     help="scenario (default standard-jump)")
     ap.add_argument("--torque", type=float, default=None, help="jump torque on the grounded parallel pair, N·m "
                     "(default: the parameters' motor_torque_Nm, 50; at most motor_torque_limit_Nm)")
+    ap.add_argument("--torque-profile", metavar="FILE.json", help="replay a torque profile "
+                    "(el_tensegrity.control.profile_io format, e.g. from 'el-tensegrity optimize --json') from "
+                    "the state it starts from (its x0, else the rest or compressed state on its face); "
+                    "replaces --scenario and --torque")
     ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
     ap.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
                     f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
@@ -50,6 +54,8 @@ def run(args) -> int:
         raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
     if not args.power_tol > 0:
         raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be > 0")
+    if getattr(args, "torque_profile", None):
+        return _run_profile(args)
     params = load_params(args)
     torque = params.motor_torque_Nm if args.torque is None else args.torque
     check_torque(torque, params.motor_torque_limit_Nm, "--torque")
@@ -78,6 +84,61 @@ def run(args) -> int:
     print(f"  power balance residual {m['power_balance_residual_J']:.2e} J "
           f"({m['power_balance_relative']:.1e} of the energy scale); {m['n_steps']} steps; "
           f"wall {m['wall_time_s']:.2f} s")
+    print(summary_line(m["checks"]))
+    if args.json:
+        write_json_atomic(args.json, m)
+        print(f"  wrote {args.json}")
+    if args.plot:
+        plot_result(res, m, args.plot)
+        print(f"  wrote {args.plot}")
+    return report(NAME, m["checks"])
+
+
+def _run_profile(args) -> int:
+    """``--torque-profile``: replay a saved profile (its own parameters unless --params is given)."""
+    import numpy as np
+
+    from ..control.profile_io import load_profile
+    from ..model import build_model
+    from ..params import Params
+    from ..scenarios import rest_state
+    from ..scenarios.jumps import jump_metrics
+    from ..sim import simulate
+    from ..topology import icosahedron
+
+    prof = load_profile(args.torque_profile)
+    params = Params.from_dict(prof.params) if (prof.params and not args.params) else load_params(args)
+    model = build_model(icosahedron(), prof.model.get("fidelity", args.fidelity), ground=True)
+    prof.check_motors(model.nu)
+    pv = model.parameters(params)
+    face = tuple(prof.start.get("face") or (0, 2, 5))
+    x0 = np.asarray(prof.start.get("x0") or [], float)
+    x_rest = rest_state(model, pv, face, 0.0)
+    if x0.size != model.nx:
+        hold = float(prof.start.get("torque_Nm") or 0.0) if prof.start["state"] == "compressed" else 0.0
+        x0 = rest_state(model, pv, face, hold) if hold else x_rest
+    t0 = time.perf_counter()
+    t_end = float(prof.t_s[-1]) + 1.0
+    mode = "interpreted" if args.interpreted else "compiled"
+    res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, rtol=args.rtol, power_tol=args.power_tol,
+                   progress=True)
+    t_rel = prof.t_release_s if prof.t_release_s is not None else 0.0
+    rest_z = prof.start.get("rest_com_height_m")  # the producer's rest state (form found), else the settled one
+    rest_z = float(model["com"](x_rest[:model.nq], x_rest[model.nq:], pv)[0][2]) if rest_z is None else float(rest_z)
+    m = jump_metrics(model, pv, res, rest_z, t_rel, x_rest=x_rest)
+    m.update({"scenario": "torque-profile", "torque_profile": str(args.torque_profile), "fidelity": args.fidelity,
+              "mode": mode, "rtol": args.rtol, "wall_time_s": time.perf_counter() - t0,
+              "profile_metrics": prof.metrics,
+              "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
+    print(f"el-tensegrity simulate: torque profile {args.torque_profile} ({len(prof.t_s)} knots, "
+          f"{prof.duration_s:.3f} s, start {prof.start['state']}; rtol {args.rtol:g})")
+    pred = (prof.metrics.get("predicted") or {}).get("apex_rise_m")
+    print(f"  apex rise {m['apex_rise_m'] * 100:.2f} cm" + (f" (the profile's prediction {pred * 100:.2f} cm)"
+                                                           if pred is not None else "")
+          + f", clearance {m['clearance_m'] * 100:.2f} cm, motor work {m['motor_work_J']:.2f} J")
+    print("  events: " + (", ".join(f"{e['kind']} @ {e['t_s']:.4f} s" for e in m["events"]) or "none"))
+    print(f"  power balance residual {m['power_balance_residual_J']:.2e} J ({m['power_balance_relative']:.1e} of "
+          f"the energy scale)")
     print(summary_line(m["checks"]))
     if args.json:
         write_json_atomic(args.json, m)

@@ -16,6 +16,7 @@ File layout (JSON object, format version 1; SI units; ``*`` = required)::
       "motors": ["leg 1-7", ...],                         labels of the motors (report leg numbers)
       "interpolation": "linear",                          linear between knots; the first value holds before
                                                           t_0 and the last after the final knot
+      "t_release_s": 1.2,                                 the release (end of the wind-up), s; optional
       "start": {"state": "rest" | "compressed",           the state the profile starts from: the form-found
                 "face": [0, 2, 5],                        rest state on this open face (0-based end nodes),
                 "torque_Nm": 50.0,                        or the static compressed state with this torque
@@ -78,6 +79,7 @@ class TorqueProfile:
     model: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    t_release_s: float | None = None
 
     def __post_init__(self):
         t = np.asarray(self.t_s, float).ravel()
@@ -101,6 +103,12 @@ class TorqueProfile:
         self.t_s, self.torque_Nm = t, U
         if self.motors and len(self.motors) != U.shape[1]:
             raise ProfileError(f"motors lists {len(self.motors)} labels for {U.shape[1]} torque columns", "motors")
+        if self.t_release_s is not None:
+            tr = self.t_release_s
+            if isinstance(tr, bool) or not isinstance(tr, (int, float)) or not t[0] <= tr <= t[-1]:
+                raise ProfileError(f"t_release_s = {tr!r} is not allowed: a time in [{t[0]:g}, {t[-1]:g}] s",
+                                   "t_release_s")
+            self.t_release_s = float(tr)
         if not isinstance(self.start, dict) or self.start.get("state") not in START_STATES:
             raise ProfileError(f"start = {self.start!r} is not allowed: a dict with 'state' one of {START_STATES}",
                                "start")
@@ -129,6 +137,7 @@ class TorqueProfile:
         return jsonable({
             "format": PROFILE_FORMAT, "version": PROFILE_VERSION, "t_s": self.t_s,
             "torque_Nm": self.torque_Nm.T, "motors": list(self.motors), "interpolation": "linear",
+            **({} if self.t_release_s is None else {"t_release_s": self.t_release_s}),
             "start": self.start, "model": self.model, "params": self.params, "metrics": self.metrics,
             "meta": self.meta,
         })
@@ -166,7 +175,7 @@ class TorqueProfile:
         try:
             return cls(t, U, list(d.get("motors") or []), dict(d.get("start") or {"state": "rest"}),
                        d.get("params"), dict(d.get("model") or {}), dict(d.get("metrics") or {}),
-                       dict(d.get("meta") or {}))
+                       dict(d.get("meta") or {}), d.get("t_release_s"))
         except ProfileError as exc:
             raise ProfileError(f"{source}: {exc}", exc.key) from None
 

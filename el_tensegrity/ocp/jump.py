@@ -162,7 +162,8 @@ class BestJump:
         ocp = self.ocp
         tab = ocp.table(self.z)
         start = {"state": "compressed" if ocp.phase == "release" else "rest", "face": list(ocp.face),
-                 "torque_Nm": ocp.hold_torque, "x0": ocp.x0}
+                 "torque_Nm": ocp.hold_torque, "x0": ocp.x0,
+                 "rest_com_height_m": float(ocp.com_rest[2])}
         metrics = {"predicted": self.predicted,
                    "resimulated": None if self.verified is None else _verified_summary(self.verified)}
         return TorqueProfile(tab.t, tab.U, motor_labels(ocp.model.topology), start,
@@ -171,7 +172,8 @@ class BestJump:
                               "member_contact": bool(ocp.model.member_contact)},
                              jsonable(metrics), jsonable({"producer": "el_tensegrity.ocp.best_jump",
                                                           "problem": ocp.describe(), "solver": self.solver,
-                                                          "converged": self.converged}))
+                                                          "converged": self.converged}),
+                             ocp.profile.wind_up_time(self.z, ocp.T_max))
 
     def summary(self) -> dict:
         """JSON-ready summary (no trajectories)."""

@@ -24,7 +24,7 @@ from ..scenarios.jumps import jump_metrics
 from ..sim import simulate
 from .actuators import envelope_violation, torque_bound_violation
 
-__all__ = ["resimulate", "verify", "CONTACT_STIFFNESSES"]
+__all__ = ["resimulate", "verify", "traces", "CONTACT_STIFFNESSES"]
 
 #: The contact stiffnesses scaled together by the robustness check.
 CONTACT_STIFFNESSES = ("ground_stiffness", "member_contact_stiffness")
@@ -92,3 +92,16 @@ def verify(ocp, z, predicted_apex: float, *, rtol: float = 1e-9, stiffness_facto
                      "change_rel": mf["apex_rise_m"] / h - 1 if h else None})
     out["contact_stiffness"] = rows
     return out
+
+
+def traces(ocp, z, *, rtol: float = 1e-8, dt_out: float = 5e-4) -> dict:
+    """Re-simulated trajectories of the jumping pair for figures (up to the apex): ``t_s``, ``torque_Nm``,
+    ``joint_angle_rad``, ``joint_speed_rad_s`` (α̇), ``motor_power_W`` (``−τ α̇``, > 0 driving), ``com_m``
+    and ``release_s``."""
+    r, m, _ = resimulate(ocp, z, rtol=rtol, dt_out=dt_out)
+    pair = list(ocp.pair)
+    rate = ocp._probe.map(r.x.shape[0])(r.x.T, ocp.p)[1].full()[pair, :].T
+    return {"t_s": r.t, "torque_Nm": r.u[:, pair], "joint_angle_rad": r.joint_angles[:, pair],
+            "joint_speed_rad_s": rate, "motor_power_W": -r.u[:, pair] * rate, "com_m": r.com,
+            "release_s": ocp.profile.wind_up_time(z, ocp.T_max), "apex_rise_m": m["apex_rise_m"],
+            "rest_com_height_m": float(ocp.com_rest[2])}
