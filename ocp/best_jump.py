@@ -71,6 +71,7 @@ def main(argv=None) -> int:
     ap.add_argument("--knots", type=int, nargs="+", default=[5])
     ap.add_argument("--max-iter", type=int, default=25)
     ap.add_argument("--starts", type=int, default=1)
+    ap.add_argument("--solver", default="scipy-slsqp", choices=("scipy-slsqp", "ipopt"))
     ap.add_argument("--wind-up-max", type=float, default=2.0, help="upper bound of the wind-up duration (s)")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args(argv)
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
         cases = TABLE_CASES if a.table else ((a.actuator, a.motor),)
         for act, mot in cases:
             row = run_case(model, params, act, mot, k, a.out, a.max_iter, a.starts, a.phase,
-                           wind_up_max=a.wind_up_max)
+                           wind_up_max=a.wind_up_max, solver=a.solver)
             s = row["summary"]
             rows.append(s)
             print(json.dumps(jsonable({"actuator": act, "motor": mot, "knots": k, "converged": s["converged"],

@@ -1,14 +1,14 @@
 """``el-tensegrity optimize``: the best jump — optimal control of the jumping pair's motor torque profile.
 
 Builds the jump OCP (:func:`el_tensegrity.ocp.best_jump`: single or multiple shooting through the compiled
-IDAS integrators, IPOPT), warm-started from the best ramp-and-release, solves it (``--starts`` seeded
+IDAS integrators, SLSQP or IPOPT), warm-started from the best ramp-and-release, solves it (``--starts`` seeded
 starts), re-simulates the optimum at rtol 1e-9 (and with both contact stiffnesses ×0.5 and ×2) and prints
 baseline, prediction and verification.  ``--json`` writes the torque profile in the replayable format of
 :mod:`el_tensegrity.control.profile_io` (with the solver statistics and every metric);
 ``el-tensegrity simulate --torque-profile FILE.json`` replays it.  ``--plot`` draws torque, joint angle,
 joint speed, motor power and COM height of the baseline and the optimum.
 
-Exit code: 0 converged (IPOPT success, every constraint group holds, re-simulated apex within 0.5 % of
+Exit code: 0 converged (the solver's success, every constraint group holds, re-simulated apex within 0.5 % of
 the prediction); 1 not converged or infeasible (the failing constraint groups are printed); 2 bad input.
 """
 
@@ -36,6 +36,9 @@ def add_arguments(ap) -> None:
                     "(default: one profile for both)")
     ap.add_argument("--transcription", default="single", choices=["single", "multiple"],
                     help="single shooting (default) or multiple shooting")
+    ap.add_argument("--solver", default="scipy-slsqp", choices=["scipy-slsqp", "ipopt"],
+                    help="NLP solver (default scipy-slsqp: SQP, monotone from the ramp-and-release start; ipopt: "
+                    "interior point, limited-memory Hessian)")
     ap.add_argument("--starts", type=int, default=1, help="number of starts (the first is the best "
                     "ramp-and-release; the others seeded random; default 1)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the random starts")
@@ -74,7 +77,7 @@ def run(args) -> int:
     try:
         res = best_jump(model, params, phase=args.phase, actuator=args.actuator, motor=args.motor,
                         objective=args.objective, knots=args.knots, symmetric=not args.independent,
-                        transcription=args.transcription, starts=args.starts, seed=args.seed, executor=executor,
+                        transcription=args.transcription, solver=args.solver, starts=args.starts, seed=args.seed, executor=executor,
                         max_iter=args.max_iter, verify=not args.no_verify, progress=True)
     finally:
         if executor is not None:
@@ -91,7 +94,7 @@ def run(args) -> int:
     print(f"  optimum: apex rise {p['apex_rise_m'] * 100:.2f} cm, distance {p['distance_m'] * 100:.2f} cm, "
           f"wind-up {p['wind_up_s']:.3f} s, stored energy {p['stored_energy_J']:.2f} J, motor work "
           f"{p['motor_work_J']:.2f} J")
-    print(f"  IPOPT: {s['status']} after {s['iterations']} iterations, {s['wall_time_s']:.1f} s")
+    print(f"  {s['solver']}: {s['status']} after {s['iterations']} iterations, {s['wall_time_s']:.1f} s")
     if res.verified is not None:
         v = res.verified
         print(f"  re-simulated (rtol {v['rtol']:g}): apex rise {v['apex_rise_m'] * 100:.2f} cm "

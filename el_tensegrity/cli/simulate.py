@@ -80,6 +80,11 @@ def run(args) -> int:
         flight = "still airborne" if m["flight_time_s"] is None else f"{m['flight_time_s']:.3f} s"
         print(f"  apex rise {m['apex_rise_m'] * 100:.2f} cm, clearance {m['clearance_m'] * 100:.2f} cm, "
               f"flight {flight}, motor work {m['motor_work_J']:.2f} J")
+    return _finish(args, res, m)
+
+
+def _finish(args, res, m) -> int:
+    """Events, power balance and checks to the terminal; the JSON and the plot; the exit code."""
     print("  events: " + (", ".join(f"{e['kind']} @ {e['t_s']:.4f} s" for e in m["events"]) or "none"))
     print(f"  power balance residual {m['power_balance_residual_J']:.2e} J "
           f"({m['power_balance_relative']:.1e} of the energy scale); {m['n_steps']} steps; "
@@ -136,14 +141,4 @@ def _run_profile(args) -> int:
     print(f"  apex rise {m['apex_rise_m'] * 100:.2f} cm" + (f" (the profile's prediction {pred * 100:.2f} cm)"
                                                            if pred is not None else "")
           + f", clearance {m['clearance_m'] * 100:.2f} cm, motor work {m['motor_work_J']:.2f} J")
-    print("  events: " + (", ".join(f"{e['kind']} @ {e['t_s']:.4f} s" for e in m["events"]) or "none"))
-    print(f"  power balance residual {m['power_balance_residual_J']:.2e} J ({m['power_balance_relative']:.1e} of "
-          f"the energy scale)")
-    print(summary_line(m["checks"]))
-    if args.json:
-        write_json_atomic(args.json, m)
-        print(f"  wrote {args.json}")
-    if args.plot:
-        plot_result(res, m, args.plot)
-        print(f"  wrote {args.plot}")
-    return report(NAME, m["checks"])
+    return _finish(args, res, m)

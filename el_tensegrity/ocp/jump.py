@@ -197,7 +197,7 @@ def _verified_summary(v: dict) -> dict:
 
 def best_jump(model, params, *, phase: str = "whole", actuator: str | None = None, motor: str | None = None,
               objective: str = "height", knots: int = 7, symmetric: bool = True, transcription: str = "single",
-              solver: str = "ipopt", hessian: str = "limited-memory", sensitivities: str = "forward",
+              solver: str = "scipy-slsqp", hessian: str = "limited-memory", sensitivities: str = "forward",
               starts: int = 1, seed: int = 0, executor=None, max_iter: int = 40, tol: float = 1e-6,
               verify: bool = True, stiffness_factors=(0.5, 2.0), verify_rtol: float = 1e-9, z0=None,
               progress: bool = True, ocp: JumpOCP | None = None, **ocp_kw) -> BestJump:
@@ -205,7 +205,9 @@ def best_jump(model, params, *, phase: str = "whole", actuator: str | None = Non
 
     ``phase``, ``actuator``, ``motor``, ``objective``, ``knots``, ``symmetric`` and ``ocp_kw`` define the
     :class:`~el_tensegrity.ocp.problem.JumpOCP` (or pass a built ``ocp``); ``transcription`` ``single`` |
-    ``multiple``; ``solver``/``hessian``/``max_iter``/``tol`` go to :func:`~el_tensegrity.ocp.nlp.solve_nlp`;
+    ``multiple``; ``solver`` (default ``scipy-slsqp``: from the bound-active ramp-and-release start it improves
+    monotonically, see docs/ocp.md "Solvers"; ``ipopt`` the alternative) and ``hessian``/``max_iter``/``tol``
+    go to :func:`~el_tensegrity.ocp.nlp.solve_nlp`;
     ``starts`` the number of starts (the first is the best ramp-and-release, or ``z0`` when given — a warm
     start); ``executor`` runs the further starts in parallel; ``verify`` re-simulates the optimum at
     ``verify_rtol`` with the contact stiffnesses scaled by ``stiffness_factors``.

@@ -228,11 +228,12 @@ def _ipopt_options(max_iter, tol, hessian, verbose, extra):
          "ipopt.acceptable_iter": 4, "ipopt.acceptable_obj_change_tol": 1e-6,
          "ipopt.hessian_approximation": "limited-memory" if hessian == "limited-memory" else "exact",
          "ipopt.print_level": 5 if verbose else 0, "print_time": bool(verbose), "ipopt.sb": "yes",
-         "ipopt.mu_strategy": "adaptive", "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
-         # the objective is an apex in metres (~0.3) with gradients ~0.1 per unit knot: scaled to centimetres
-         # and with a small initial barrier parameter, so that the log-barrier of the knots' bounds (the
-         # ramp-and-release start sits on them) does not outweigh it and push the first iterates inwards
-         "ipopt.obj_scaling_factor": 100.0, "ipopt.mu_init": 1e-3}
+         "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
+         # the objective is an apex in metres (~0.3) with gradients ~0.1 per unit knot: scaled to centimetres,
+         # and a monotone barrier from a small initial value, so that the log-barrier of the knots' bounds (the
+         # ramp-and-release start sits on them) does not outweigh it: with the adaptive barrier the first
+         # iterates of the whole-jump problem lost 30 % of the start's apex (docs/ocp.md, "Solvers")
+         "ipopt.obj_scaling_factor": 100.0, "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-4}
     o.update(extra or {})
     return o
 
