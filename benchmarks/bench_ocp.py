@@ -9,8 +9,8 @@ is recorded in every figure as ``load``):
 * ``ocp_gradient_s[forward]`` / ``[adjoint]`` — the objective's gradient through IDAS forward sensitivities
   (n_z directions) and through one adjoint (reverse) sweep; ``ratio`` = forward ÷ adjoint;
 * ``ocp_jacobian_s[forward]`` — objective and the whole constraint Jacobian (what IPOPT asks for each iterate);
-* ``ocp_solve_s[release,single,cold]`` / ``[release,multiple,cold]`` — IPOPT from the plain release,
-  ``iterations`` beside; target 30 s;
+* ``ocp_solve_s[release,single,cold]`` / ``[release,multiple,cold]`` (multiple not with ``--quick``) — the
+  default solver (SLSQP) from the plain release, ``iterations`` beside; target 30 s;
 * ``ocp_solve_s[release,single,warm]`` — after the torsion stiffness is changed by +2 %: the new start state
   and the previous optimum as the start; target 5 s;
 * ``ocp_solve_s[whole,single,cold]`` (not with ``--quick``) — the whole jump (wind-up + release), winding
@@ -62,7 +62,7 @@ def run(quick: bool) -> list[dict]:
 
     # cold solves (build excluded: the NLP Functions exist; the first call's setup is inside the timing)
     z0 = ocp.ramp_and_release(0.0)
-    for kind in ("single", "multiple"):
+    for kind in ("single",) if quick else ("single", "multiple"):
         r = best_jump(model, params, ocp=ocp, transcription=kind, max_iter=15, verify=False, progress=False)
         s = r.solver
         out.append({"name": f"ocp_solve_s[release,{kind},cold]", "value": s["wall_time_s"], "unit": "s",

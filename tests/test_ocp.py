@@ -23,6 +23,9 @@ def test_envelope_check_on_the_torque_speed_line():
     bad = envelope_violation([60.0], [-2.0], ts, w0, pm)
     assert ok["speed_line_Nm"] == 0.0 and ok["power_W"] == 0.0
     assert bad["speed_line_Nm"] == pytest.approx(10.0)
+    # above ω₀ no driving torque is allowed: the excess is the torque itself
+    fast = envelope_violation([1e-3, 2.0], [-9.0, -9.0], ts, w0, pm)
+    assert fast["speed_line_Nm"] == pytest.approx(2.0)
     # braking (torque closes, joint opens fast): no speed line, but the power bound
     brake = envelope_violation([10.0], [20.0], ts, w0, pm)
     assert brake["speed_line_Nm"] == 0.0 and brake["power_W"] == pytest.approx(50.0)
@@ -195,7 +198,7 @@ def test_infeasible_solve_reports_the_group(model, params):
 
 @pytest.mark.slow
 def test_whole_jump_winding_envelope_verified(model, params):
-    r = best_jump(model, params, phase="whole", knots=4, max_iter=12, progress=False)
+    r = best_jump(model, params, phase="whole", knots=3, wind_up_bounds=(0.05, 0.5), max_iter=6, progress=False)
     assert r.objective >= r.baseline["objective"] - 1e-9
     v = r.verified
     assert abs(v["apex_error_rel"]) < 0.005

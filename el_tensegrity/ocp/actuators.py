@@ -103,7 +103,8 @@ def envelope_violation(tau, omega, tau_stall: float, omega0: float, p_max: float
     0 means the envelope holds at every sample."""
     tau, s = np.asarray(tau, float), -np.asarray(omega, float)
     driving = tau * s > 0
-    line = np.where(driving, np.abs(tau) - tau_stall * (1 - np.abs(s) / omega0), -np.inf)
+    # above the no-load speed the line allows no driving torque at all: the bound is max(0, τ_stall (1 − |s|/ω₀))
+    line = np.where(driving, np.abs(tau) - tau_stall * np.maximum(1 - np.abs(s) / omega0, 0.0), -np.inf)
     power = np.abs(tau * s) - p_max
     return {"speed_line_Nm": float(max(np.max(line, initial=-np.inf), 0.0)),
             "power_W": float(max(np.max(power, initial=-np.inf), 0.0)),

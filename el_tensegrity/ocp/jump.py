@@ -76,10 +76,19 @@ def _run_start(tr, z0, solve_kw, label):
         sol = solve_nlp(tr.nlp, tr.ocp.par, x0, label=label, **solve_kw)
     except (RuntimeError, FloatingPointError) as exc:
         return {"z0": z0, "error": f"{type(exc).__name__}: {exc}", "objective": -math.inf, "feasible": False}
-    return {"z0": z0, "z": tr.z_of(sol.x), "x": sol.x, "objective": -sol.f, "success": sol.success,
-            "status": sol.status, "iterations": sol.iterations, "wall_time_s": sol.wall_time_s,
-            "feasible": not sol.constraints["failed"], "constraints": sol.constraints, "stats": sol.stats,
-            "history": sol.history}
+    out = {"z0": z0, "z": tr.z_of(sol.x), "x": sol.x, "objective": -sol.f, "success": sol.success,
+           "status": sol.status, "iterations": sol.iterations, "wall_time_s": sol.wall_time_s,
+           "feasible": not sol.constraints["failed"], "constraints": sol.constraints, "stats": sol.stats,
+           "history": sol.history}
+    # a solver that ends below its own feasible start (a quasi-Newton step into a worse basin, a line search
+    # that traded objective for constraint margin) has not improved anything: the start is the result
+    fg0 = tr.nlp.fg(x0, tr.ocp.par).full().ravel()
+    rep0 = tr.nlp.report(fg0[1:])
+    if not rep0["failed"] and (-fg0[0] > out["objective"] or not out["feasible"]):
+        out.update({"z": tr.z_of(x0), "x": x0, "objective": float(-fg0[0]), "feasible": True, "success": False,
+                    "constraints": rep0, "status": f"{sol.status}; ended below its feasible start "
+                                                   f"({out['objective']:.6g} < {-fg0[0]:.6g}): the start is kept"})
+    return out
 
 
 def _remote_start(spec: ProblemSpec, z0, solve_kw, label):

@@ -1,0 +1,69 @@
+"""The results table and figures of docs/ocp.md from the runs of ``ocp/best_jump.py`` (``ocp/results/*.json``).
+
+    python ocp/make_docs.py [--results ocp/results] [--figures docs/figures]
+
+Prints the Markdown table (baseline = best ramp-and-release / plain release, and the optimum, per actuator
+model) and writes ``ocp_<phase>_<actuator>_<motor>_k<knots>.png`` (trajectories overlaid) and, when runs with
+several knot counts exist, ``ocp_knot_convergence.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from el_tensegrity.plotting import plot_knot_convergence, plot_ocp_trajectories
+
+MECHS = ("cable_damping", "joint_damping", "roll_damping", "ground_damping", "friction", "member_damping")
+
+
+def _row(label, pred, resim, mass=None):
+    d = pred["dissipated_J"]
+    eff = pred.get("efficiency")
+    return (f"| {label} | {pred['apex_rise_m'] * 100:.2f} | {'' if resim is None else f'{resim * 100:.2f}'} | "
+            f"{pred['distance_m'] * 100:.1f} | {pred['wind_up_s']:.3f} | {pred['stored_energy_J']:.1f} | "
+            f"{pred['motor_work_J']:.1f} | " + " | ".join(f"{d[k]:.1f}" for k in MECHS)
+            + f" | {'' if eff is None else f'{eff:.3f}'} |")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--results", type=Path, default=Path("ocp/results"))
+    ap.add_argument("--figures", type=Path, default=Path("docs/figures"))
+    a = ap.parse_args(argv)
+    runs = [json.loads(p.read_text()) for p in sorted(a.results.glob("*_k*.json")) if ".profile." not in p.name]
+    head = ("| case | apex rise (cm) | re-simulated (cm) | distance (cm) | wind-up (s) | stored U (J) | motor work (J) | "
+            + " | ".join(f"{k} (J)" for k in MECHS) + " | m g h / U |")
+    print(head)
+    print("|" + "---|" * (head.count("|") - 1))
+    conv = []
+    for r in runs:
+        s = r["summary"]
+        lab = f"{r['phase']} {r['actuator']}/{r['motor']} k{r['knots']}"
+        base_resim = r["baseline"].get("apex_rise_m")
+        print(_row(f"{lab}: baseline", s["baseline_predicted"], base_resim))
+        ver = (s.get("verified") or {}).get("apex_rise_m")
+        print(_row(f"{lab}: optimised ({s['solver']['iterations']} it., {s['solver']['status']})", s["predicted"], ver))
+        stem = f"ocp_{r['phase']}_{r['actuator']}_{r['motor']}_k{r['knots']}"
+        tr = {k: {kk: (np.asarray(vv) if isinstance(vv, list) else vv) for kk, vv in r[k].items()}
+              for k in ("baseline", "optimised")}
+        plot_ocp_trajectories({"ramp-and-release" if r["phase"] == "whole" else "release": tr["baseline"],
+                               "optimised": tr["optimised"]}, a.figures / f"{stem}.png",
+                              title=f"{r['phase']} jump, {r['actuator']}/{r['motor']}, {r['knots']} knots/phase")
+        conv.append({"label": f"{r['phase']} {r['actuator']}/{r['motor']}", "knots": r["knots"],
+                     "predicted_m": s["predicted"]["apex_rise_m"], "verified_m": ver})
+    labels = {c["label"] for c in conv}
+    if any(sum(c["label"] == lab for c in conv) > 1 for lab in labels):
+        plot_knot_convergence([c for c in conv if sum(d["label"] == c["label"] for d in conv) > 1],
+                              a.figures / "ocp_knot_convergence.png", title="apex rise vs knots per phase")
+        for c in sorted(conv, key=lambda c: (c["label"], c["knots"])):
+            v = "" if c["verified_m"] is None else f"{c['verified_m'] * 100:.2f}"
+            print(f"convergence: {c['label']} knots {c['knots']}: {c['predicted_m'] * 100:.2f} cm (re-simulated {v})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
