@@ -80,14 +80,21 @@ def _run_start(tr, z0, solve_kw, label):
            "status": sol.status, "iterations": sol.iterations, "wall_time_s": sol.wall_time_s,
            "feasible": not sol.constraints["failed"], "constraints": sol.constraints, "stats": sol.stats,
            "history": sol.history}
-    # a solver that ends below its own feasible start (a quasi-Newton step into a worse basin, a line search
-    # that traded objective for constraint margin) has not improved anything: the start is the result
+    # a solver may end below an iterate it passed or below its own feasible start (a quasi-Newton step into a
+    # worse basin, a line search that traded objective for constraint margin): the best feasible point seen
+    # — start, iterates, end — is the result, and the status says so
     fg0 = tr.nlp.fg(x0, tr.ocp.par).full().ravel()
-    rep0 = tr.nlp.report(fg0[1:])
-    if not rep0["failed"] and (-fg0[0] > out["objective"] or not out["feasible"]):
-        out.update({"z": tr.z_of(x0), "x": x0, "objective": float(-fg0[0]), "feasible": True, "success": False,
-                    "constraints": rep0, "status": f"{sol.status}; ended below its feasible start "
-                                                   f"({out['objective']:.6g} < {-fg0[0]:.6g}): the start is kept"})
+    cands = [(float(-fg0[0]), x0, "the start")] if not tr.nlp.report(fg0[1:])["failed"] else []
+    cands += [(-h["f"], h["x"], f"iterate {k}") for k, h in enumerate(sol.history)
+              if "x" in h and h.get("constraint_violation", np.inf) <= 1e-5]
+    best = max(cands, key=lambda c: c[0], default=None)
+    if best is not None and (best[0] > out["objective"] + 1e-12 or not out["feasible"]):
+        fgb = tr.nlp.fg(best[1], tr.ocp.par).full().ravel()
+        out.update({"z": tr.z_of(best[1]), "x": best[1], "objective": float(-fgb[0]), "feasible": True,
+                    "success": False, "constraints": tr.nlp.report(fgb[1:]),
+                    "status": f"{sol.status}; ended at {out['objective']:.6g} below {best[2]} "
+                              f"({best[0]:.6g}), which is kept"})
+    out["history"] = [{k: v for k, v in h.items() if k != "x"} for h in sol.history]
     return out
 
 

@@ -199,7 +199,7 @@ class _IterationCallback(ca.Callback):
         f = float(arg[1])
         g = np.asarray(arg[2]).ravel()
         viol = float(np.max(np.maximum(self.nlp.lbg - g, g - self.nlp.ubg), initial=0.0)) if g.size else 0.0
-        self.history.append({"f": f, "constraint_violation": max(viol, 0.0)})
+        self.history.append({"f": f, "constraint_violation": max(viol, 0.0), "x": np.asarray(arg[0]).ravel().copy()})
         self.bar.set_postfix(f=f"{f:.6g}", viol=f"{max(viol, 0.0):.1e}", refresh=False)
         self.bar.update(1)
         return [0]
@@ -303,8 +303,10 @@ def _solve_scipy(nlp, ev, x0, solver, max_iter, tol, bar, history) -> NLPSolutio
         return float(ev.fg(x)[0]), J[0].copy()
 
     def cb(xk, *a):
-        f = float(ev.fg(xk)[0])
-        history.append({"f": f})
+        v = ev.fg(xk)
+        f, g = float(v[0]), v[1:]
+        viol = float(np.max(np.maximum(nlp.lbg - g, g - nlp.ubg), initial=0.0)) if g.size else 0.0
+        history.append({"f": f, "constraint_violation": max(viol, 0.0), "x": np.asarray(xk, float).copy()})
         bar.set_postfix(f=f"{f:.6g}", refresh=False)
         bar.update(1)
 
