@@ -27,6 +27,7 @@ LAYERS: tuple[tuple[str, int, str], ...] = (
     ("studies", 9, "sweeps, sensitivities, executors"),
     ("ocp", 10, "torque-profile optimal control"),
     ("plotting", 11, "matplotlib figures"),
+    ("plotting_runs", 11, "figures of multi-jump runs, Monte-Carlo studies, dynamic sweeps"),
     ("cli", 12, "el-tensegrity command line"),
 )
 

@@ -46,7 +46,11 @@ def _rigid(q, angle, shift):
 def test_two_leg_mode_on_an_open_face(ground_model, p, rest_open):
     c = DecisionController(ground_model, p, torque=50.0)
     q = rest_open[:ground_model.nq]
-    assert c.static_mask(rest_open[ground_model.nq:][None, :])[0], "the settled robot must count as static"
+    nq = ground_model.nq
+    assert c.static_mask(rest_open[None, nq:], rest_open[None, :nq])[0], "the settled robot must count as static"
+    lifted = rest_open[:nq].reshape(-1, 3).copy()
+    lifted[OPEN[1], 2] += 0.01  # one foot 1 cm up: on an edge, not static
+    assert not c.static_mask(rest_open[None, nq:], lifted.reshape(1, -1))[0]
     for angle, shift in ((0.0, (0, 0)), (1.1, (0.4, -2.0)), (-2.7, (3.0, 1.0))):
         d = c.decide(0.0, _rigid(q, angle, shift))
         assert d.mode == "two-leg" and d.face_kind == "open" and d.face_source == "lowest"
@@ -59,7 +63,7 @@ def test_one_leg_mode_on_a_closed_face_and_the_leg_that_rolls_it_over_the_chosen
     t = ground_model.topology
     q = rest_closed[:ground_model.nq]
     X = q.reshape(-1, 3)
-    c = DecisionController(ground_model, p)
+    c = DecisionController(ground_model, p, torque=50.0)
     d = c.decide(0.0, q)
     assert d.mode == "one-leg" and d.face_kind == "closed" and set(d.face) == set(CLOSED)
     assert d.torque_Nm == 30.0 and len(d.legs) == 1
@@ -74,7 +78,7 @@ def test_one_leg_mode_on_a_closed_face_and_the_leg_that_rolls_it_over_the_chosen
         out = 0.5 * (X[b, :2] + X[cc, :2]) - centroid
         for miss in (0.0, 0.4, -0.4):  # within ±60° of the edge's outward direction
             h = math.atan2(out[1], out[0]) + miss
-            dh = DecisionController(ground_model, p, one_leg_rule="heading", heading=h).decide(0.0, q)
+            dh = DecisionController(ground_model, p, torque=50.0, one_leg_rule="heading", heading=h).decide(0.0, q)
             assert dh.legs == (legs_of[a],), (a, miss)
 
 
@@ -82,7 +86,7 @@ def test_one_leg_nearest_edge_follows_the_centre_of_mass(ground_model, p, rest_c
     """Tilt the resting robot so that its COM projection moves towards one edge: that edge is the nearest,
     and the leg at the opposite vertex is chosen."""
     q = rest_closed[:ground_model.nq].reshape(-1, 3).copy()
-    c = DecisionController(ground_model, p)
+    c = DecisionController(ground_model, p, torque=50.0)
     legs_of = {n: k for k, (i, j) in enumerate(ground_model.topology.legs) for n in (i, j)}
     for a in CLOSED:
         b, cc = [n for n in CLOSED if n != a]
@@ -118,7 +122,7 @@ def _drive(c, times, q, v):
 def test_policy_timeline_ramp_release_with_delay_and_repeat(ground_model, p, rest_open):
     nq = ground_model.nq
     q, v = rest_open[:nq], np.zeros(nq)
-    moving = np.full(nq, 0.2)  # every node at 0.35 m/s: not static
+    moving = np.full(nq, 0.3)  # every node at 0.52 m/s: not static
     th = StaticThresholds(dwell_s=0.1)
     c = DecisionController(ground_model, p, torque=40.0, ramp=0.5, hold=0.2, release_delay=0.03,
                            thresholds=th, refractory_s=0.3)

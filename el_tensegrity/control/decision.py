@@ -16,14 +16,23 @@ Static detection (all thresholds are fields of :class:`StaticThresholds`)
 ------------------------------------------------------------------------
 The robot is static at a sample when
 
-* its kinetic energy ``T = ½ vᵀ M v ≤ kinetic_energy_J`` (default 1e-3 J: the 3.98 kg robot moving as a
-  whole at 2.2 cm/s), and
-* the fastest node (end nodes and joints) moves at ``≤ node_speed_m_s`` (default 3 cm/s: above the ≲ 1 cm/s
-  creep with which the regularised friction holds resting feet, docs/simulation.md), and
+* its kinetic energy ``T = ½ vᵀ M v ≤ kinetic_energy_J`` (default 0.02 J: the 3.98 kg robot moving as a
+  whole at 10 cm/s),
+* the fastest node (end nodes and joints) moves at ``≤ node_speed_m_s`` (default 0.2 m/s), and
+* the three lowest end nodes all touch the ground: ``z ≤ contact_height_m`` (default 2 mm; a resting
+  foot sinks ~0.2–0.3 mm into the penalty ground) — a robot rocking on an edge has only two,
 
-both have held for ``dwell_s`` (default 0.2 s: a robot rocking on an edge passes through zero speed at its
-turning points, for much less than that).  Checks start ``refractory_s`` (default 0.3 s) after the last
-release, so a jump is never re-triggered before it has taken off.
+and all three have held for ``dwell_s`` (default 0.3 s: a robot rocking on an edge or rolling slowly passes
+through low speeds at its turning points, for much less than that).  Checks start ``refractory_s``
+(default 0.3 s) after the last release, so a jump is never re-triggered before it has taken off.
+
+Why these values: with the default (light) damping a landed robot standing on three feet keeps swaying
+on its cables at 2–3 Hz with a few millimetres of amplitude for 5–10 s and more (measured after 2-legged
+jumps and a roll, optimal preset, imperfect robot: T between 2e-3 and 1.5e-2 J, node speeds 0.05–0.18 m/s,
+the feet still).  That is the structure vibrating, not the robot moving: a controller that waited for it to
+die out would hardly ever jump again, and a real robot would not wait for it.  The contact condition,
+not the speeds, is what tells a robot that stands from one that rocks on an edge or rolls.  The
+regularised friction also lets resting feet creep at ≲ 1 cm/s (docs/simulation.md).
 
 The support face
 ----------------
@@ -105,15 +114,18 @@ def _check_number(name: str, value, *, lo: float = 0.0, strict: bool = False, al
 @dataclass(frozen=True)
 class StaticThresholds:
     """When the robot counts as static (module docstring): kinetic energy (J), fastest node speed (m/s),
-    and how long both must hold (s)."""
+    height below which the three lowest end nodes count as touching the ground (m), and how long all
+    three conditions must hold (s)."""
 
-    kinetic_energy_J: float = 1e-3
-    node_speed_m_s: float = 0.03
-    dwell_s: float = 0.2
+    kinetic_energy_J: float = 0.02
+    node_speed_m_s: float = 0.2
+    contact_height_m: float = 0.002
+    dwell_s: float = 0.3
 
     def __post_init__(self):
         _check_number("kinetic_energy_J", self.kinetic_energy_J, strict=True)
         _check_number("node_speed_m_s", self.node_speed_m_s, strict=True)
+        _check_number("contact_height_m", self.contact_height_m, strict=True)
         _check_number("dwell_s", self.dwell_s)
 
 
@@ -366,13 +378,18 @@ class DecisionController:
         return None if self.max_jumps is None else self.max_jumps - len(self._s.decisions)
 
     # ---------------------------------------------------------------------------------------- checks
-    def static_mask(self, V: np.ndarray) -> np.ndarray:
-        """Per sample (rows of velocities ``V``, N × nq): are the kinetic energy and the fastest node below
-        their thresholds (no dwell)?"""
+    def static_mask(self, V: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
+        """Per sample (rows of velocities ``V`` and configurations ``Q``, N × nq): are the kinetic energy and
+        the fastest node below their thresholds and, when ``Q`` is given, do the three lowest end nodes touch
+        the ground (no dwell)?"""
         V = np.atleast_2d(np.asarray(V, float))
         th = self.thresholds
-        return (kinetic_energies(self.M, V) <= th.kinetic_energy_J) & \
+        ok = (kinetic_energies(self.M, V) <= th.kinetic_energy_J) & \
             (node_speeds(V).max(axis=1) <= th.node_speed_m_s)
+        if Q is not None:
+            Z = np.atleast_2d(np.asarray(Q, float))[:, 2:3 * self.n_end:3]
+            ok &= np.sort(Z, axis=1)[:, 2] <= th.contact_height_m
+        return ok
 
     def support_face(self, q) -> SupportFace:
         """The face the robot stands on (module docstring)."""
@@ -470,7 +487,8 @@ class DecisionController:
 
     def __call__(self, t, q, v) -> np.ndarray:
         """The torques at ``t`` for state ``(q, v)`` (advances the internal state)."""
-        static = bool(self.static_mask(np.asarray(v, float).ravel()[None, :])[0])
+        q, v = np.asarray(q, float).ravel(), np.asarray(v, float).ravel()
+        static = bool(self.static_mask(v[None, :], q[None, :])[0])
         return self._step(float(t), q, static)
 
     def scan(self, t: Sequence[float], Q: np.ndarray, V: np.ndarray, *, stop_on_decision: bool = True,
@@ -480,7 +498,7 @@ class DecisionController:
         (``stop_on_static``, also when no jump followed), and stops there; None if neither happened."""
         t = np.asarray(t, float).ravel()
         Q, V = np.atleast_2d(Q), np.atleast_2d(V)
-        mask = self.static_mask(V)
+        mask = self.static_mask(V, Q)
         for k in range(t.size):
             n_before, static_before = len(self._s.decisions), self._s.static_at
             self._step(float(t[k]), Q[k], bool(mask[k]))
@@ -506,5 +524,5 @@ class DecisionController:
                 "hold_s": self.hold, "release_delay_s": self.release_delay, "one_leg_rule": self.one_leg_rule,
                 "heading_rad": self.heading, "refractory_s": self.refractory_s, "max_jumps": self.max_jumps,
                 "static_kinetic_energy_J": th.kinetic_energy_J, "static_node_speed_m_s": th.node_speed_m_s,
-                "static_dwell_s": th.dwell_s}
+                "static_contact_height_m": th.contact_height_m, "static_dwell_s": th.dwell_s}
 
