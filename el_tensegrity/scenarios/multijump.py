@@ -116,9 +116,10 @@ class MultiJumpResult:
             "energy_dissipated_J": {k: float(v[-1]) for k, v in self.dissipated.items()},
             "motor_work_J": float(self.motor_work[-1].sum()), **self.stats})
 
-    def save(self, out_dir, stem: str = "multijump", *, plot: bool = True) -> dict:
+    def save(self, out_dir, stem: str = "multijump", *, plot: bool = True, extra: dict | None = None) -> dict:
         """Write ``<stem>.json`` (summary), ``<stem>.npz`` (time, q, v, u, COM, energies, dissipation, motor
-        work) and ``<stem>_path.png`` (top view) into ``out_dir``, each atomically."""
+        work) and ``<stem>_path.png`` (top view) into ``out_dir``, each atomically; ``extra`` is merged into
+        the JSON."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         files = {"json": str(out / f"{stem}.json"), "npz": str(out / f"{stem}.npz")}
@@ -133,7 +134,7 @@ class MultiJumpResult:
             import el_tensegrity.plotting_runs as plotting_runs
 
             files["path_png"] = str(plotting_runs.plot_top_view(self, out / f"{stem}_path.png"))
-        write_json_atomic(files["json"], {**self.summary(), "files": files})
+        write_json_atomic(files["json"], {**self.summary(), **(extra or {}), "files": files})
         return files
 
 
@@ -177,12 +178,14 @@ def jump_figures(run: MultiJumpResult, i: int, topology, *, min_flight: float = 
     rec = {"jump": i + 1, **d.summary(topology), "rest_com_height_m": rest_z, "took_off": bool(fl)}
     if fl:
         a, b = fl[0]
+        landed = b + 1 < t.size and zmin[b + 1] <= 0  # False: still in the air at the end of the run
         ka = a + int(np.argmax(com[a:b + 1, 2]))
-        rec.update({"take_off_s": float(t[a]), "touch_down_s": float(t[b]),
-                    "flight_time_s": float(t[b] - t[a]), "apex_com_height_m": float(com[ka, 2]),
-                    "apex_rise_m": float(com[ka, 2] - rest_z), "clearance_m": float(zmin[a:b + 1].max()),
-                    "distance_landing_m": float(np.linalg.norm(com[b, :2] - com[k0, :2])),
-                    "bounces": sum(1 for a2, _ in fl[1:] if t[a2] > t[b])})
+        rec.update({"take_off_s": float(t[a]), "touch_down_s": float(t[b]) if landed else None,
+                    "flight_time_s": float(t[b] - t[a]) if landed else None,
+                    "apex_com_height_m": float(com[ka, 2]), "apex_rise_m": float(com[ka, 2] - rest_z),
+                    "clearance_m": float(zmin[a:b + 1].max()),
+                    "distance_landing_m": float(np.linalg.norm(com[b, :2] - com[k0, :2])) if landed else None,
+                    "bounces": len(fl) - 1})
     else:
         rec.update({"take_off_s": None, "touch_down_s": None, "flight_time_s": 0.0,
                     "apex_com_height_m": float(com[k0:k1 + 1, 2].max()),
