@@ -1,0 +1,184 @@
+r"""Dynamic studies (report ch. 3): the simulated jump as a sweep function, and damping as ratios.
+
+* :class:`JumpSpec` — a picklable ``Params -> dict`` for :func:`~el_tensegrity.studies.sweep.sweep`: the
+  rest state on ``face``, the standard protocol (torque 0 → τ on the jumping pair over ``ramp`` s, hold
+  ``hold`` s, release, ``after_release`` s more) and the jump's figures: apex COM rise, clearance, flight
+  time, horizontal COM distance at landing, the energy stored before the release, the efficiency
+  η = m g h_apex / U, the energy dissipated by each mechanism up to the take-off and the power balance.
+* :func:`critical_damping` — the report gives damping as dimensionless ratios (sec. 3.2.5, 1 = critical,
+  fig. 3.8).  Critical for a member is defined on the member's own coordinate — a cable's length ``ℓ``, a
+  joint's angle ``α`` — as a single-degree-of-freedom oscillator: stiffness ``k`` (or ``κ``) and the
+  effective mass (inertia) of that coordinate with every other degree of freedom free,
+
+      1 / m_eff = ∇sᵀ P ∇s,   P = M⁻¹ − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁻¹ J M⁻¹,
+
+  the mobility of the constrained system (``M`` the mass matrix, ``J`` the rigid half-bar constraint
+  Jacobian, ``∇s`` the gradient of the coordinate), evaluated in the undeformed configuration.  Then
+  ``c_crit = 2 √(k m_eff)`` (:func:`~el_tensegrity.params.damping_from_ratio` with ζ = 1).  This is the
+  reduced mass of the cable's two end nodes when those are free point masses, and it accounts for how the
+  legs' masses are really distributed otherwise.  The two leg models differ most in the joint: a
+  ``lumped`` leg carries its mass on the line between its end nodes, so folding it moves little mass
+  (small ``I_eff``), while a ``jointed`` leg swings its motor and battery, 2 cm from the joint, sideways.
+* :func:`params_with_damping_ratios` — a :class:`~el_tensegrity.params.Params` with the cable and/or joint
+  damping set from ratios (the mean critical value over the members; the spread is reported by
+  :func:`critical_damping`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..model import FIDELITIES, check_option
+from ..control.actuation import PiecewiseLinear
+from ..params import Params, damping_from_ratio, preset
+from ..scenarios.jumps import jump_actuation, jump_metrics, rest_state
+from ..sim.simulate import simulate
+from ..topology import DEFAULT_FACE
+
+__all__ = ["JumpSpec", "critical_damping", "params_with_damping_ratios"]
+
+_MODELS: dict = {}
+
+
+def _model(fidelity: str):
+    """The ground-contact model of the icosahedron, built once per process."""
+    if fidelity not in _MODELS:
+        from ..model import build_model
+        from ..topology import icosahedron
+
+        _MODELS[fidelity] = build_model(icosahedron(), fidelity, ground=True)
+    return _MODELS[fidelity]
+
+
+@dataclass(frozen=True)
+class JumpSpec:
+    """Picklable description of one simulated jump: ``spec(params) -> dict`` (module docstring).
+
+    ``torque`` None means ``params.motor_torque_Nm``.  The default protocol is the standard jump (ramp
+    0.5 s, hold 1 s, 1 s after the release)."""
+
+    base: Params | None = None
+    fidelity: str = "jointed"
+    face: tuple = DEFAULT_FACE
+    torque: float | None = None
+    ramp: float = 0.5
+    hold: float = 1.0
+    after_release: float = 1.0
+    rtol: float = 1e-6
+    atol: float = 1e-9
+
+    def __post_init__(self):
+        check_option("fidelity", self.fidelity, FIDELITIES)
+        for nm in ("ramp", "hold", "after_release", "rtol", "atol"):
+            v = getattr(self, nm)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 and (v > 0 or nm in ("hold",))):
+                raise ValueError(f"{nm} = {v!r} is not allowed: must be a finite number > 0")
+        object.__setattr__(self, "face", tuple(int(i) for i in self.face))
+
+    def base_params(self) -> Params:
+        return self.base if self.base is not None else preset("optimal")
+
+    def warm(self) -> None:
+        """Build the model in this process (forked workers inherit it)."""
+        _model(self.fidelity)
+
+    def __call__(self, params: Params) -> dict:
+        t0 = time.perf_counter()
+        model = _model(self.fidelity)
+        p = model.parameters(params)
+        tau = float(params.motor_torque_Nm if self.torque is None else self.torque)
+        x0 = rest_state(model, p, self.face)
+        if self.hold > 0:
+            act, t_rel = jump_actuation(model, self.face, tau, self.ramp, self.hold)
+        else:  # ramp, then release at once (report sec. 4.4)
+            U = np.zeros((3, model.nu))
+            U[1, list(model.topology.jumping_pair(self.face))] = tau
+            act, t_rel = PiecewiseLinear([0.0, self.ramp, self.ramp], U), self.ramp
+        res = simulate(model, p, x0, act, (0.0, t_rel + self.after_release), rtol=self.rtol, atol=self.atol)
+        return jump_record(model, p, res, t_rel, {"torque_Nm": tau, "wall_time_s": time.perf_counter() - t0})
+
+    def __repr__(self) -> str:
+        return (f"JumpSpec(fidelity={self.fidelity!r}, face={self.face}, torque={self.torque!r}, ramp={self.ramp}, "
+                f"hold={self.hold}, after_release={self.after_release})")
+
+
+def jump_record(model, p, res, t_release: float, extra: dict | None = None) -> dict:
+    """The figures of one jump (module docstring) from its :class:`~el_tensegrity.sim.SimulationResult`:
+    the scenario metrics of :func:`~el_tensegrity.scenarios.jump_metrics` plus the distance at landing, the
+    stored energy, the efficiency and the energy budget up to the take-off."""
+    rest_z = float(res.com[0, 2])
+    m = jump_metrics(model, p, res, rest_z, t_release)
+    k_rel = int(np.searchsorted(res.t, t_release))
+    V = res.energy["total"] - res.energy["kinetic"]
+    U = float(V[k_rel] - V[0])  # every potential term: what the motors stored (less what was dissipated)
+    mass = float(model.functions["com"](res.q[0], res.v[0], p)[2])
+    g = float(p[model.layout.slice("gravity")][0])
+    to, td = res.event("take-off"), res.event("touch-down")
+    rec = {k: m[k] for k in ("rest_com_height_m", "apex_com_height_m", "apex_rise_m", "clearance_m", "flight_time_s",
+                             "took_off", "power_balance_relative", "motor_work_J", "n_steps")}
+    rec["stored_energy_J"] = U
+    rec["efficiency"] = mass * g * m["apex_rise_m"] / U if U > 0 else math.nan
+    rec["distance_landing_m"] = (float(np.linalg.norm(res.com[int(np.searchsorted(res.t, td["t"])), :2]
+                                                      - res.com[0, :2])) if td is not None else math.nan)
+    if to is not None:
+        k_to = int(np.searchsorted(res.t, to["t"]))
+        v = res.com_vel[k_to]
+        rec["take_off_speed_m_s"] = float(np.linalg.norm(v))
+        rec["take_off_angle_deg"] = float(math.degrees(math.atan2(v[2], np.linalg.norm(v[:2]))))
+        rec["kinetic_at_take_off_J"] = float(res.energy["kinetic"][k_to])
+        rec["com_kinetic_at_take_off_J"] = 0.5 * mass * float(v @ v)
+        rec.update({f"dissipated_to_take_off_{k}_J": float(d[k_to] - d[k_rel]) for k, d in res.dissipated.items()})
+    rec.update(extra or {})
+    return rec
+
+
+# ------------------------------------------------------------------------------------------------ damping
+def critical_damping(model, params) -> dict:
+    """Effective masses and critical damping of every cable and joint (module docstring).
+
+    Returns ``{"cable_m_eff_kg", "cable_c_crit_Ns_per_m", "joint_I_eff_kgm2", "joint_c_crit_Nms_per_rad"}``
+    (arrays, one entry per member) and the means ``cable_c_crit``, ``joint_c_crit``."""
+    p = model.parameters(params) if isinstance(params, Params) else np.asarray(params, float).ravel()
+    q0 = model.reference_configuration(p)
+    M = np.asarray(model.functions["mass_matrix"](p).full())
+    Minv = np.linalg.inv(M)
+    J = np.asarray(model.functions["constraint_jacobian"](q0, p).full())
+    if J.size:
+        MJ = Minv @ J.T
+        P = Minv - MJ @ np.linalg.solve(J @ MJ, MJ.T)
+    else:
+        P = Minv
+    grads = ca.Function("member_coordinate_gradients", [model.q, model.p],
+                        [ca.jacobian(model.cable_state.length, model.q), ca.jacobian(model.alpha, model.q)],
+                        ["q", "p"], ["dl_dq", "dalpha_dq"])
+    Gl, Ga = (np.asarray(a.full()) for a in grads(q0, p))
+    m_eff = 1.0 / np.einsum("ij,jk,ik->i", Gl, P, Gl)
+    I_eff = 1.0 / np.einsum("ij,jk,ik->i", Ga, P, Ga)
+    k = p[model.layout.slice("cable_stiffness")]
+    kappa = p[model.layout.slice("joint_stiffness")]
+    c_cable = np.array([damping_from_ratio(1.0, float(kk), float(mm)) for kk, mm in zip(k, m_eff)])
+    c_joint = np.array([damping_from_ratio(1.0, float(kk), float(ii)) for kk, ii in zip(kappa, I_eff)])
+    return {"cable_m_eff_kg": m_eff, "cable_c_crit_Ns_per_m": c_cable, "joint_I_eff_kgm2": I_eff,
+            "joint_c_crit_Nms_per_rad": c_joint, "cable_c_crit": float(c_cable.mean()),
+            "joint_c_crit": float(c_joint.mean())}
+
+
+def params_with_damping_ratios(model, params: Params, *, cable: float | None = None,
+                               joint: float | None = None) -> Params:
+    """``params`` with ``cable_damping_Ns_per_m = cable × c_crit`` and/or ``joint_damping_Nms_per_rad =
+    joint × c_crit`` (mean critical values of :func:`critical_damping` for ``params``)."""
+    for nm, z in (("cable", cable), ("joint", joint)):
+        if z is not None and not (isinstance(z, (int, float)) and math.isfinite(z) and z >= 0):
+            raise ValueError(f"{nm} = {z!r} is not allowed: a damping ratio must be a finite number >= 0")
+    cd = critical_damping(model, params)
+    ch = {}
+    if cable is not None:
+        ch["cable_damping_Ns_per_m"] = float(cable) * cd["cable_c_crit"]
+    if joint is not None:
+        ch["joint_damping_Nms_per_rad"] = float(joint) * cd["joint_c_crit"]
+    return params.replace(**ch) if ch else params
