@@ -8,9 +8,10 @@ A torque profile is data (knots and values) that integrators and optimisers read
 May import: NumPy, :mod:`el_tensegrity.topology`, :mod:`el_tensegrity.model` (for state layouts).
 """
 
-from .actuation import PiecewiseLinear, piecewise_constant  # noqa: F401
+from .actuation import PARAMETERISATION_KINDS, PiecewiseLinear, TorqueParameterisation, piecewise_constant  # noqa: F401
 from .decision import (MODES, ONE_LEG_RULES, Decision, DecisionController, StaticThresholds,  # noqa: F401
                        SupportFace, support_face)
 
-__all__ = ["PiecewiseLinear", "piecewise_constant", "DecisionController", "Decision", "StaticThresholds",
-           "SupportFace", "support_face", "MODES", "ONE_LEG_RULES"]
+__all__ = ["PiecewiseLinear", "piecewise_constant", "TorqueParameterisation", "PARAMETERISATION_KINDS",
+           "DecisionController", "Decision", "StaticThresholds", "SupportFace", "support_face", "MODES",
+           "ONE_LEG_RULES"]
