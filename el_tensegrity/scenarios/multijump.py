@@ -44,7 +44,7 @@ from ..sim.simulate import PowerBalanceWarning, simulate
 from ..topology import DEFAULT_FACE
 from .jumps import rest_state
 
-__all__ = ["multi_jump", "MultiJumpResult", "jump_figures", "MIN_FLIGHT_S"]
+__all__ = ["multi_jump", "MultiJumpResult", "jump_figures", "flights", "MIN_FLIGHT_S"]
 
 #: A flight shorter than this (s) is a bounce, not the jump's flight (contact chatter on landing).
 MIN_FLIGHT_S = 0.005
@@ -139,9 +139,10 @@ class MultiJumpResult:
 
 
 # ------------------------------------------------------------------------------------------------ metrics
-def _flights(t, zmin, t_from, t_to, min_flight=MIN_FLIGHT_S):
-    """(start, end) index pairs of the intervals in [t_from, t_to] with every node above the ground, at
-    least ``min_flight`` s long."""
+def flights(t, zmin, t_from, t_to, min_flight=MIN_FLIGHT_S):
+    """(start, end) sample-index pairs of the intervals in [t_from, t_to] in which every node is above the
+    ground (``zmin > 0``, the lowest node height per sample), at least ``min_flight`` s long: the flights,
+    without the contact bounces of a landing."""
     sel = (t >= t_from) & (t <= t_to)
     air = (zmin > 0) & sel
     out, k, n = [], 0, t.size
@@ -173,7 +174,7 @@ def jump_figures(run: MultiJumpResult, i: int, topology, *, min_flight: float = 
     zmin = run.q[:, 2::3].min(axis=1)
     com = run.com
     t_rel = min(d.release)
-    fl = _flights(t, zmin, t_rel, t_next, min_flight)
+    fl = flights(t, zmin, t_rel, t_next, min_flight)
     rest_z = float(com[k0, 2])
     rec = {"jump": i + 1, **d.summary(topology), "rest_com_height_m": rest_z, "took_off": bool(fl)}
     if fl:

@@ -36,7 +36,9 @@ import numpy as np
 from ..model import FIDELITIES, check_option
 from ..control.actuation import PiecewiseLinear
 from ..params import Params, damping_from_ratio, preset
+from ..model.dissipation import DAMPING_PARAMETERS, STRUCTURAL_DAMPING
 from ..scenarios.jumps import jump_actuation, jump_metrics, rest_state
+from ..scenarios.multijump import flights
 from ..sim.simulate import simulate
 from ..topology import DEFAULT_FACE
 
@@ -92,7 +94,9 @@ class JumpSpec:
         model = _model(self.fidelity)
         p = model.parameters(params)
         tau = float(params.motor_torque_Nm if self.torque is None else self.torque)
-        x0 = rest_state(model, p, self.face)
+        # the equilibrium does not depend on damping: settle with the preset's structural damping (the rest
+        # state's settle multiplies it by 10; a heavily overdamped design would creep for many seconds)
+        x0 = rest_state(model, _settle_vector(model, p), self.face)
         if self.hold > 0:
             act, t_rel = jump_actuation(model, self.face, tau, self.ramp, self.hold)
         else:  # ramp, then release at once (report sec. 4.4)
@@ -107,10 +111,21 @@ class JumpSpec:
                 f"hold={self.hold}, after_release={self.after_release})")
 
 
+def _settle_vector(model, p):
+    """``p`` with the structural damping (cables, joints, roll) of the default preset."""
+    ref = model.parameters(preset("optimal"))
+    p = p.copy()
+    for mech in STRUCTURAL_DAMPING:
+        sl = model.layout.slice(DAMPING_PARAMETERS[mech])
+        p[sl] = ref[sl]
+    return p
+
+
 def jump_record(model, p, res, t_release: float, extra: dict | None = None) -> dict:
-    """The figures of one jump (module docstring) from its :class:`~el_tensegrity.sim.SimulationResult`:
-    the scenario metrics of :func:`~el_tensegrity.scenarios.jump_metrics` plus the distance at landing, the
-    stored energy, the efficiency and the energy budget up to the take-off."""
+    """The figures of one jump (module docstring) from its :class:`~el_tensegrity.sim.SimulationResult`.
+
+    Flight, clearance, apex and landing are those of the first flight after the release that lasts at
+    least :data:`~el_tensegrity.scenarios.multijump.MIN_FLIGHT_S` (contact bounces are not the jump)."""
     rest_z = float(res.com[0, 2])
     m = jump_metrics(model, p, res, rest_z, t_release)
     k_rel = int(np.searchsorted(res.t, t_release))
@@ -118,21 +133,32 @@ def jump_record(model, p, res, t_release: float, extra: dict | None = None) -> d
     U = float(V[k_rel] - V[0])  # every potential term: what the motors stored (less what was dissipated)
     mass = float(model.functions["com"](res.q[0], res.v[0], p)[2])
     g = float(p[model.layout.slice("gravity")][0])
-    to, td = res.event("take-off"), res.event("touch-down")
-    rec = {k: m[k] for k in ("rest_com_height_m", "apex_com_height_m", "apex_rise_m", "clearance_m", "flight_time_s",
-                             "took_off", "power_balance_relative", "motor_work_J", "n_steps")}
-    rec["stored_energy_J"] = U
-    rec["efficiency"] = mass * g * m["apex_rise_m"] / U if U > 0 else math.nan
-    rec["distance_landing_m"] = (float(np.linalg.norm(res.com[int(np.searchsorted(res.t, td["t"])), :2]
-                                                      - res.com[0, :2])) if td is not None else math.nan)
-    if to is not None:
-        k_to = int(np.searchsorted(res.t, to["t"]))
-        v = res.com_vel[k_to]
+    zmin = res.q[:, 2::3].min(axis=1)
+    fl = flights(res.t, zmin, t_release, res.t[-1])
+    rec = {"rest_com_height_m": rest_z, "took_off": bool(fl), "power_balance_relative": m["power_balance_relative"],
+           "motor_work_J": m["motor_work_J"], "n_steps": m["n_steps"], "stored_energy_J": U}
+    if fl:
+        a, b = fl[0]
+        landed = b + 1 < res.t.size
+        ka = a + int(np.argmax(res.com[a:b + 1, 2]))
+        # the apex inside the flight: the located apex event when it falls there, else the sampled maximum
+        ap = [e for e in res.events if e["kind"] == "apex" and res.t[a] <= e["t"] <= res.t[b]]
+        apex = float(ap[0]["com_z"]) if ap else float(res.com[ka, 2])
+        rec.update({"apex_com_height_m": apex, "apex_rise_m": apex - rest_z,
+                    "clearance_m": float(zmin[a:b + 1].max()),
+                    "flight_time_s": float(res.t[b] - res.t[a]) if landed else math.nan,
+                    "distance_landing_m": float(np.linalg.norm(res.com[b, :2] - res.com[0, :2])) if landed else math.nan})
+        v = res.com_vel[a]
         rec["take_off_speed_m_s"] = float(np.linalg.norm(v))
         rec["take_off_angle_deg"] = float(math.degrees(math.atan2(v[2], np.linalg.norm(v[:2]))))
-        rec["kinetic_at_take_off_J"] = float(res.energy["kinetic"][k_to])
+        rec["kinetic_at_take_off_J"] = float(res.energy["kinetic"][a])
         rec["com_kinetic_at_take_off_J"] = 0.5 * mass * float(v @ v)
-        rec.update({f"dissipated_to_take_off_{k}_J": float(d[k_to] - d[k_rel]) for k, d in res.dissipated.items()})
+        rec.update({f"dissipated_to_take_off_{k}_J": float(d[a] - d[k_rel]) for k, d in res.dissipated.items()})
+    else:
+        top = float(res.com[k_rel:, 2].max())
+        rec.update({"apex_com_height_m": top, "apex_rise_m": top - rest_z, "clearance_m": 0.0, "flight_time_s": 0.0,
+                    "distance_landing_m": math.nan})
+    rec["efficiency"] = mass * g * rec["apex_rise_m"] / U if U > 0 else math.nan
     rec.update(extra or {})
     return rec
 
