@@ -2,11 +2,14 @@
 and the fidelity comparison (lumped vs jointed legs) with both energy budgets.
 
     PYTHONPATH=. python derivations/report_figures_ch3.py [--quick] [--out docs/figures] [--workers 2]
+        [--parts sweeps,fidelity,roll,montecarlo] [--n 40] [--seconds 60]
 
 Every point is a simulated standard jump (:class:`el_tensegrity.studies.dynamic.JumpSpec`: rest state on
 the open face {1, 3, 6}, 0 → 50 N·m on legs 1–7 and 6–12 over 0.5 s, hold 1 s, release, 1 s more; jointed
 legs, compiled IDAS, rtol 1e-6).  Writes ``dynamics_fig3_*.png``, ``dynamics_fidelity.png`` and
-``dynamics_ch3.json`` (every number) into ``--out``.  The full run simulates ~60 jumps (about 10 minutes
+``dynamics_ch3.json`` (every number) into ``--out``; the ``roll`` part a 60 s multi-jump run of an
+imperfect robot (``dynamics_roll_path.png``, ``dynamics_roll.json``), the ``montecarlo`` part ``--n``
+imperfect-robot jumps (``dynamics_montecarlo.png``, ``dynamics_montecarlo.json``).  The full run simulates ~60 jumps (about 10 minutes
 on 2 free cores); ``--quick`` runs two points of one sweep with a short protocol (for the tests).
 
 Base parameters (report sec. 3.2): table 2.2 (``optimal``: κ = 35 N·m/rad, k = 1200 N/m, δ = 26 %) for
@@ -176,24 +179,72 @@ def folding_kinetic_energy(model, params, d_rate: float = 1.0) -> float:
     return float(0.5 * vv @ M @ vv)
 
 
+def roll(out: Path, seconds: float, seed: int = 3) -> dict:
+    """A multi-jump run of the imperfect robot of ``seed``: ``dynamics_roll_path.png`` and its summary."""
+    from el_tensegrity.plotting_runs import plot_top_view
+    from el_tensegrity.scenarios.imperfect import imperfect_parameters
+    from el_tensegrity.scenarios.multijump import multi_jump
+
+    model = build_model(et.icosahedron(), "jointed", ground=True)
+    p = imperfect_parameters(model, et.preset("optimal"), seed)
+    run = multi_jump(model, p, duration=seconds, progress=True)
+    plot_top_view(run, out / "dynamics_roll_path.png",
+                  title=f"{run.n_jumps} jumps in {seconds:g} s, imperfect robot (seed {seed}), COM from above")
+    return run.summary()
+
+
+def montecarlo(out: Path, n: int, workers: int, seed: int = 0) -> dict:
+    """``n`` imperfect robots, one controller jump each: ``dynamics_montecarlo.png`` and the summary."""
+    from el_tensegrity.plotting_runs import plot_montecarlo
+    from el_tensegrity.studies.montecarlo import monte_carlo
+
+    res = monte_carlo(None, n, seed=seed, max_workers=workers, progress=True)
+    plot_montecarlo(res, out / "dynamics_montecarlo.png")
+    return {"summary": res.summary(), "info": res.info, "records": res.records, "spec": res.spec_dict}
+
+
+PARTS = ("sweeps", "fidelity", "roll", "montecarlo")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="two points, short protocol (for the tests)")
     ap.add_argument("--out", default="docs/figures", help="output folder (default docs/figures)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--parts", default="sweeps,fidelity", help=f"comma-separated subset of {','.join(PARTS)} "
+                    "(default sweeps,fidelity; roll: a 60 s multi-jump run, montecarlo: --n imperfect robots)")
     ap.add_argument("--skip-fidelity", action="store_true", help="do not run the lumped/jointed comparison")
+    ap.add_argument("--n", type=int, default=40, help="Monte-Carlo runs for the montecarlo part (default 40)")
+    ap.add_argument("--seconds", type=float, default=60.0, help="duration of the roll part (default 60 s)")
     a = ap.parse_args(argv)
+    parts = [s for s in a.parts.split(",") if s]
+    bad = [s for s in parts if s not in PARTS]
+    if bad:
+        ap.error(f"--parts {bad} not allowed: choose from {PARTS}")
+    if a.skip_fidelity and "fidelity" in parts:
+        parts.remove("fidelity")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = sweeps(a.quick, a.workers, out)
-    if not a.skip_fidelity:
+    result = {}
+    if "sweeps" in parts:
+        result.update(sweeps(a.quick, a.workers, out))
+    if "fidelity" in parts:
         result["fidelity"] = fidelity(out, a.quick)
-    result["wall_time_s"] = time.perf_counter() - t0
-    result["quick"] = a.quick
-    path = out / "dynamics_ch3.json"
-    write_text_atomic(path, json.dumps(jsonable(result), indent=1) + "\n")
-    print(f"wrote {path} ({result['wall_time_s']:.0f} s)", file=sys.stderr)
+    if result:
+        result["wall_time_s"] = time.perf_counter() - t0
+        result["quick"] = a.quick
+        path = out / "dynamics_ch3.json"
+        write_text_atomic(path, json.dumps(jsonable(result), indent=1) + "\n")
+        print(f"wrote {path} ({result['wall_time_s']:.0f} s)", file=sys.stderr)
+    for name, fn in (("roll", lambda: roll(out, a.seconds)), ("montecarlo", lambda: montecarlo(out, a.n, a.workers))):
+        if name in parts:
+            t1 = time.perf_counter()
+            data = fn()
+            data["wall_time_s"] = time.perf_counter() - t1
+            path = out / f"dynamics_{name}.json"
+            write_text_atomic(path, json.dumps(jsonable(data), indent=1) + "\n")
+            print(f"wrote {path} ({data['wall_time_s']:.0f} s)", file=sys.stderr)
     return 0
 
 

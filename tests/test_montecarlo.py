@@ -4,7 +4,6 @@ results that do not depend on the executor (serial, process pool, Dask), increme
 import concurrent.futures as cf
 import json
 import multiprocessing as mp
-import shutil
 
 import numpy as np
 import pytest
@@ -48,45 +47,35 @@ def test_perturbation_is_seeded_bounded_and_only_touches_rest_lengths(optimal):
 
 
 @pytest.fixture(scope="module")
-def serial_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("mc_serial")
-    return monte_carlo(SPEC, 2, seed=3, executor=SerialExecutor(), progress=False, out=out, plot=False), out
+def incremental(tmp_path_factory):
+    """Run 0 of a study into a folder, then the 2-run study into the same folder (run 0 is reused)."""
+    out = tmp_path_factory.mktemp("mc")
+    first = monte_carlo(SPEC, 1, seed=3, executor=SerialExecutor(), progress=False, out=out, plot=False)
+    both = monte_carlo(SPEC, 2, seed=3, executor=SerialExecutor(), progress=False, out=out, plot=False)
+    return first, both, out
 
 
-def test_serial_and_process_pool_give_the_same_records(serial_run):
-    res_s, _ = serial_run
-    assert all(r["error"] is None for r in res_s.records), res_s.records
-    assert {r["mode"] for r in res_s.records} == {"two-leg"}
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with cf.ProcessPoolExecutor(2, mp_context=ctx) as ex:
-        res_p = monte_carlo(SPEC, 2, seed=3, executor=ex, progress=False)
-    assert _strip(res_p.records) == _strip(res_s.records)
+def test_incremental_files_and_resume(incremental):
+    first, both, out = incremental
+    assert first.info["n_run_now"] == 1 and both.info["n_run_now"] == 1 and both.info["n_reused"] == 1
+    assert all(r["error"] is None for r in both.records), both.records
+    assert {r["mode"] for r in both.records} == {"two-leg"}
+    assert _strip(both.records[:1]) == _strip(first.records)
+    files = sorted((out / "runs").glob("run_*.json"))
+    assert [f.name for f in files] == ["run_000000.json", "run_000001.json"]
+    saved = json.loads((out / "montecarlo.json").read_text())
+    assert saved["summary"]["n_runs"] == 2 and len(saved["records"]) == 2
+    # another seed or another spec does not reuse the files
+    assert _load_finished(out, SPEC.key(), 4, 2) == {}
+    assert _load_finished(out, MonteCarloSpec(ramp=0.3, after_release_s=0.05).key(), 3, 2) == {}
+    assert sorted(_load_finished(out, SPEC.key(), 3, 2)) == [0, 1]
     # the two robots differ, so do their jumps
-    a0, a1 = res_s.column("apex_rise_m")
+    a0, a1 = both.column("apex_rise_m")
     assert a0 != a1 and a0 > 0.005 and a1 > 0.005  # rising (the short protocol stops before the apex)
 
 
-def test_incremental_files_and_resume(serial_run, tmp_path):
-    res_s, out = serial_run
-    files = sorted((out / "runs").glob("run_*.json"))
-    assert [f.name for f in files] == ["run_000000.json", "run_000001.json"]
-    summary = json.loads((out / "montecarlo.json").read_text())
-    assert summary["summary"]["n_runs"] == 2 and len(summary["records"]) == 2
-    # a crash after run 0: only run 1 is run again, and the result is the same
-    again = tmp_path / "resume"
-    shutil.copytree(out, again)
-    (again / "runs" / "run_000001.json").unlink()
-    res_r = monte_carlo(SPEC, 2, seed=3, executor=SerialExecutor(), progress=False, out=again, plot=False)
-    assert res_r.info["n_run_now"] == 1 and res_r.info["n_reused"] == 1
-    assert _strip(res_r.records) == _strip(res_s.records)
-    # another seed or another spec does not reuse the files
-    assert _load_finished(again, SPEC.key(), 4, 2) == {}
-    assert _load_finished(again, MonteCarloSpec(ramp=0.3, after_release_s=0.05).key(), 3, 2) == {}
-    assert sorted(_load_finished(again, SPEC.key(), 3, 2)) == [0, 1]
-
-
-def test_summary_statistics_and_bad_input(serial_run):
-    res, _ = serial_run
+def test_summary_statistics_and_bad_input(incremental):
+    _, res, _ = incremental
     s = res.summary()
     a = res.column("apex_rise_m")
     assert s["apex_rise_m"]["median"] == pytest.approx(np.median(a))
@@ -100,11 +89,19 @@ def test_summary_statistics_and_bad_input(serial_run):
 
 
 @pytest.mark.slow
-def test_dask_distributed_client_executor_works_unchanged(serial_run):
+def test_serial_and_process_pool_give_the_same_records(incremental):
+    _, res_s, _ = incremental
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with cf.ProcessPoolExecutor(2, mp_context=ctx) as ex:
+        res_p = monte_carlo(SPEC, 2, seed=3, executor=ex, progress=False)
+    assert _strip(res_p.records) == _strip(res_s.records)
+
+
+@pytest.mark.slow
+def test_dask_distributed_client_executor_works_unchanged(incremental):
     distributed = pytest.importorskip("distributed", reason="the optional extra 'dask' is not installed")
-    res_s, _ = serial_run
+    _, res_s, _ = incremental
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
             distributed.Client(cl) as client:
         res_d = monte_carlo(SPEC, 2, seed=3, executor=client.get_executor(), progress=False)
     assert _strip(res_d.records) == _strip(res_s.records)
-    assert len({r["worker_pid"] for r in res_d.records}) >= 1

@@ -43,6 +43,7 @@ def test_first_decision_ramp_and_stitching(setup):
     assert run.summary()["jumps"][0]["took_off"] is False
 
 
+@pytest.mark.slow
 def test_runner_and_simulate_with_the_controller_agree(setup):
     """The same policy evaluated by simulate every 5 ms (zero-order hold) decides at the same time and
     produces the same torque, up to the hold (one chunk per control interval: kept short)."""
