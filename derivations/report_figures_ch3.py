@@ -145,7 +145,7 @@ def fidelity(out: Path, quick: bool) -> dict:
                 va="center", fontsize=8)
     ax.set_yticks([0, 1], ["lumped", "jointed"])
     ax.set_xlabel("energy from the release to the take-off [J]")
-    ax.legend(fontsize=7, ncol=2, loc="lower right")
+    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.2))
     ax.set_xlim(0, 1.45 * max(r["stored_energy_J"] for r in rows.values()))
     save_figure_atomic(fig, out / "dynamics_fidelity.png")
     plt.close(fig)
@@ -232,9 +232,11 @@ def main(argv=None) -> int:
     if "fidelity" in parts:
         result["fidelity"] = fidelity(out, a.quick)
     if result:
+        path = out / "dynamics_ch3.json"
+        if path.exists() and not ("sweeps" in parts and "fidelity" in parts):  # a partial rerun: keep the rest
+            result = {**json.loads(path.read_text()), **result}
         result["wall_time_s"] = time.perf_counter() - t0
         result["quick"] = a.quick
-        path = out / "dynamics_ch3.json"
         write_text_atomic(path, json.dumps(jsonable(result), indent=1) + "\n")
         print(f"wrote {path} ({result['wall_time_s']:.0f} s)", file=sys.stderr)
     for name, fn in (("roll", lambda: roll(out, a.seconds)), ("montecarlo", lambda: montecarlo(out, a.n, a.workers))):

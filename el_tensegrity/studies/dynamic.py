@@ -42,13 +42,14 @@ from ..scenarios.multijump import flights
 from ..sim.simulate import simulate
 from ..topology import DEFAULT_FACE
 
-__all__ = ["JumpSpec", "critical_damping", "params_with_damping_ratios"]
+__all__ = ["JumpSpec", "jump_record", "critical_damping", "params_with_damping_ratios", "ground_model"]
 
 _MODELS: dict = {}
 
 
-def _model(fidelity: str):
-    """The ground-contact model of the icosahedron, built once per process."""
+def ground_model(fidelity: str):
+    """The icosahedron's model with ground and member contact, built once per process (sweep and
+    Monte-Carlo workers share it; a forked worker inherits the parent's)."""
     if fidelity not in _MODELS:
         from ..model import build_model
         from ..topology import icosahedron
@@ -87,11 +88,11 @@ class JumpSpec:
 
     def warm(self) -> None:
         """Build the model in this process (forked workers inherit it)."""
-        _model(self.fidelity)
+        ground_model(self.fidelity)
 
     def __call__(self, params: Params) -> dict:
         t0 = time.perf_counter()
-        model = _model(self.fidelity)
+        model = ground_model(self.fidelity)
         p = model.parameters(params)
         tau = float(params.motor_torque_Nm if self.torque is None else self.torque)
         # the equilibrium does not depend on damping: settle with the preset's structural damping (the rest

@@ -56,6 +56,7 @@ from ..scenarios.imperfect import REPORT_AMPLITUDE_M, imperfect_parameters, run_
 from ..scenarios.jumps import rest_state
 from ..scenarios.multijump import multi_jump
 from ..topology import DEFAULT_FACE
+from .dynamic import ground_model
 from .sweep import _default_executor
 
 __all__ = ["MonteCarloSpec", "MonteCarloResult", "monte_carlo", "run_one", "SerialExecutor", "SUMMARY_KEYS"]
@@ -130,25 +131,12 @@ class MonteCarloSpec:
         return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
 
 
-_MODELS: dict = {}
-
-
-def _model(fidelity: str):
-    """The ground-contact model of the icosahedron, built once per process."""
-    if fidelity not in _MODELS:
-        from ..model import build_model
-        from ..topology import icosahedron
-
-        _MODELS[fidelity] = build_model(icosahedron(), fidelity, ground=True)
-    return _MODELS[fidelity]
-
-
 def run_one(spec: MonteCarloSpec, seed: int, index: int) -> dict:
     """Run ``index`` of the study (module docstring).  Never raises: a failure is recorded in ``error``."""
     t0 = time.perf_counter()
     rec = {"index": int(index), "seed": int(seed)}
     try:
-        model = _model(spec.fidelity)
+        model = ground_model(spec.fidelity)
         p = imperfect_parameters(model, spec.base_params(), run_seed(seed, index), spec.amplitude_m)
         p0 = model.parameters(spec.base_params())
         sl = model.layout.slice("cable_rest_length")
@@ -294,7 +282,7 @@ def monte_carlo(spec: MonteCarloSpec | None = None, n: int = 100, *, seed: int =
     todo = [i for i in range(n) if records[i] is None]
     own = executor is None and todo
     if own:
-        _model(spec.fidelity)  # forked workers inherit the built model (and its loaded library)
+        ground_model(spec.fidelity)  # forked workers inherit the built model (and its loaded library)
         executor = _default_executor(max_workers)
     t0 = time.perf_counter()
     n_err = sum(1 for r in records if r is not None and r.get("error"))
