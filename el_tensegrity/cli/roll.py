@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from ._checks import check, report, summary_line
 from ._common import add_params_arguments, load_params
 
 NAME = "roll"
@@ -62,10 +63,6 @@ def print_table(summary, out=print) -> None:
 
 
 def run(args) -> int:
-    import sys
-
-    import numpy as np
-
     from ..model import build_model
     from ..scenarios.imperfect import imperfect_parameters
     from ..scenarios.multijump import multi_jump
@@ -108,16 +105,12 @@ def run(args) -> int:
     print(f"  end: {where}, {fin['stop_reason']}; path {s['path_length_m'] * 100:.1f} cm, net "
           f"{s['net_displacement_m'] * 100:.1f} cm")
     rel = s["power_balance_relative"]
-    passed = bool(np.isfinite(rel) and rel <= args.power_tol)
-    s["checks"] = {"power_balance_relative": {"value": rel, "tolerance": args.power_tol, "passed": passed}}
+    s["checks"] = {"power_balance_relative": check(rel, args.power_tol)}
     print(f"  power balance {s['power_balance_residual_J']:.2e} J ({rel:.1e} of the energy scale); "
           f"{s['n_steps']} steps in {s['n_segments']} segments; wall {s['wall_time_s']:.1f} s")
+    print(summary_line(s["checks"]))
     if args.out:
         files = run_.save(args.out, plot=not args.no_plot, extra={"checks": s["checks"]})
-        for k, f in files.items():
+        for f in files.values():
             print(f"  wrote {f}")
-    if not passed:
-        print(f"CHECK FAILED: power_balance_relative = {rel:.3g} exceeds its tolerance {args.power_tol:g}",
-              file=sys.stderr)
-        return 1
-    return 0
+    return report(NAME, s["checks"])

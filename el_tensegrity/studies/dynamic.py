@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..model import FIDELITIES, check_option
 from ..control.actuation import PiecewiseLinear
-from ..params import Params, damping_from_ratio, preset
+from ..model import FIDELITIES, check_option
 from ..model.dissipation import DAMPING_PARAMETERS, STRUCTURAL_DAMPING
+from ..params import Params, damping_from_ratio, preset
 from ..scenarios.jumps import jump_actuation, jump_metrics, rest_state
 from ..scenarios.multijump import flights
 from ..sim.simulate import simulate
