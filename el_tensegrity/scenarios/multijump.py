@@ -202,7 +202,7 @@ def jump_figures(run: MultiJumpResult, i: int, topology, *, min_flight: float = 
         rec["landing_face_labels"] = [topology.short_node_labels[n] for n in landing.face]
         rec["landing_face_kind"] = landing.kind
         rec["can_jump_again"] = landing.kind == "open"
-        rec["rest_after_release_s"] = float(t_next - t_rel)
+        rec["rest_after_release_s"] = float(t_next - t_rel)  # to the next decision: at rest for the dwell
     else:
         rec.update({"landing_face": None, "landing_face_labels": None, "landing_face_kind": None,
                     "can_jump_again": None, "rest_after_release_s": None})
@@ -347,7 +347,10 @@ def multi_jump(model, params, *, jumps: int | None = None, duration: float | Non
     run = st.result(nq, ctrl.decisions)
     top = model.topology
     if final_face is None and ctrl.static_mask(x[nq:][None, :], x[None, :nq])[0]:
-        final_face = ctrl.support_face(x[:nq])
+        final_face = ctrl.support_face(x[:nq])  # at rest at the end of a timed run (no dwell checked)
+    if final_face is not None and run.n_jumps and (run.n_jumps - 1) not in landings \
+            and run.decisions[-1].t_end < run.t[-1]:
+        landings[run.n_jumps - 1] = final_face
     run.jumps = [jump_figures(run, i, top, landing=landings.get(i)) for i in range(run.n_jumps)]
     fin = final_face
     run.final = {"t_s": float(run.t[-1]), "stop_reason": stop_reason, "com_m": run.com[-1].tolist(),
