@@ -46,8 +46,9 @@ from .jumps import rest_state
 
 __all__ = ["multi_jump", "MultiJumpResult", "jump_figures", "flights", "MIN_FLIGHT_S"]
 
-#: A flight shorter than this (s) is a bounce, not the jump's flight (contact chatter on landing).
-MIN_FLIGHT_S = 0.005
+#: A flight shorter than this (s) is a bounce, not the jump's flight (contact chatter at the push-off and on
+#: landing lasts a few ms; a COM rise of 1 cm is airborne for 90 ms) — the jump metrics' one-flight rule.
+MIN_FLIGHT_S = 0.010
 
 
 @dataclass
