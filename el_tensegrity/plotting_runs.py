@@ -67,7 +67,7 @@ def plot_top_view(run, path, *, title: str | None = None):
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     s = run.summary()
-    ax.set_title(title or f"{s['n_jumps']} jumps in {s['duration_s']:.1f} s: path {s['path_length_m']:.2f} m, "
+    ax.set_title(title or f"{s['n_jumps']} jumps in {s['duration_s']:.1f} s: travel {s['travel_m']:.2f} m, "
                           f"net {s['net_displacement_m']:.2f} m (COM, top view)", fontsize=10)
     save_figure_atomic(fig, path)
     plt.close(fig)

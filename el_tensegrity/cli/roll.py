@@ -102,7 +102,7 @@ def run(args) -> int:
     fin = s["final"]
     where = ("at rest on {" + ",".join(fin["face_labels"]) + f"}} ({fin['face_kind']})") if fin["at_rest"] \
         else "not at rest"
-    print(f"  end: {where}, {fin['stop_reason']}; path {s['path_length_m'] * 100:.1f} cm, net "
+    print(f"  end: {where}, {fin['stop_reason']}; travel (rest to rest) {s['travel_m'] * 100:.1f} cm, net "
           f"{s['net_displacement_m'] * 100:.1f} cm")
     rel = s["power_balance_relative"]
     s["checks"] = {"power_balance_relative": check(rel, args.power_tol)}

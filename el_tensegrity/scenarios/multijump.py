@@ -110,7 +110,9 @@ class MultiJumpResult:
         return jsonable({
             "scenario": "multi-jump", "options": self.options, "n_jumps": self.n_jumps, "jumps": self.jumps,
             "final": self.final, "duration_s": float(self.t[-1] - self.t[0]),
-            "path_length_m": float(np.sum(np.linalg.norm(np.diff(self.com[:, :2], axis=0), axis=1))),
+            # rest to rest: the COM's sampled path would count the standing robot's sway as travel
+            "travel_m": float(sum(j["distance_m"] for j in self.jumps)),
+            "modes": {m: sum(1 for d in self.decisions if d.mode == m) for m in ("two-leg", "one-leg")},
             "net_displacement_m": float(np.linalg.norm(self.com[-1, :2] - self.com[0, :2])),
             "power_balance_residual_J": float(np.abs(self.power_residual).max()),
             "power_balance_relative": self.power_balance_relative,
