@@ -73,7 +73,6 @@ class MultiJumpResult:
     final: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
-    labels: dict = field(default_factory=dict)
 
     @property
     def q(self) -> np.ndarray:
