@@ -28,6 +28,7 @@ LAYERS: tuple[tuple[str, int, str], ...] = (
     ("ocp", 10, "torque-profile optimal control"),
     ("plotting", 11, "matplotlib figures"),
     ("animation", 11, "animations and still frames of a jump"),
+    ("plotting_runs", 11, "figures of multi-jump runs, Monte-Carlo studies, dynamic sweeps"),
     ("cli", 12, "el-tensegrity command line"),
 )
 
