@@ -13,7 +13,7 @@ The report's Simscape controller has two parts, and so has :class:`DecisionContr
   then *idle* again and jumps the next time the robot is static.
 
 Static detection (all thresholds are fields of :class:`StaticThresholds`)
-------------------------------------------------------------------------
+-------------------------------------------------------------------------
 The robot is static at a sample when
 
 * its kinetic energy ``T = ½ vᵀ M v ≤ kinetic_energy_J`` (default 0.02 J: the 3.98 kg robot moving as a

@@ -70,6 +70,7 @@ class SerialExecutor(cf.Executor):
     reference of the executor-independence test)."""
 
     def submit(self, fn, /, *args, **kwargs):
+        """Run ``fn(*args, **kwargs)`` now and return a completed future holding its result or exception."""
         fut = cf.Future()
         try:
             fut.set_result(fn(*args, **kwargs))
