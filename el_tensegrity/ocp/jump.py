@@ -92,8 +92,11 @@ def _run_start(tr, z0, solve_kw, label):
         fgb = tr.nlp.fg(best[1], tr.ocp.par).full().ravel()
         out.update({"z": tr.z_of(best[1]), "x": best[1], "objective": float(-fgb[0]), "feasible": True,
                     "success": False, "constraints": tr.nlp.report(fgb[1:]),
-                    "status": f"{sol.status}; ended at {out['objective']:.6g} below {best[2]} "
-                              f"({best[0]:.6g}), which is kept"})
+                    "status": f"{sol.status}; " + (f"ended at {out['objective']:.6g} below {best[2]}"
+                                                   if out["feasible"] else
+                                                   f"ended infeasible ({out['objective']:.6g}, groups "
+                                                   f"{out['constraints']['failed']})")
+                              + f"; the best feasible point, {best[2]} ({best[0]:.6g}), is kept"})
     out["history"] = [{k: v for k, v in h.items() if k != "x"} for h in sol.history]
     return out
 
