@@ -147,6 +147,7 @@ def test_functions_are_cached_per_model_and_options_and_die_with_the_model(optim
     assert cache_info(m)["integrator"] == 2
     from el_tensegrity.sim import _cache
 
+    gc.collect()  # models of earlier tests that only the cyclic collector frees must not be counted below
     n_models = len(_cache._CACHE)
     ref = weakref.ref(m)
     del m, F1

@@ -106,11 +106,18 @@ def test_stop_at_touch_down(optimal):
     m = build_model(single_bar(0.3), "jointed", ground=True)
     pv = m.parameters(optimal)
     x0 = np.r_[0.0, 0, 0.02, 0.3, 0, 0.02, np.zeros(6)]
-    r = simulate(m, pv, x0, None, (0.0, 1.0), mode="interpreted", stop_at="touch-down", rtol=1e-9, atol=1e-12)
-    assert r.t[-1] == pytest.approx(np.sqrt(2 * 0.02 / optimal.gravity_m_s2), rel=1e-4)
+    t_fall = np.sqrt(2 * 0.02 / optimal.gravity_m_s2)
+    kw = dict(mode="interpreted", stop_at="touch-down", rtol=1e-9, atol=1e-12)
+    r = simulate(m, pv, x0, None, (0.0, 1.0), event_location="reintegrate", **kw)
+    assert r.t[-1] == pytest.approx(t_fall, rel=1e-4)
     assert [e["kind"] for e in r.events] == ["touch-down"]
     # the final state is integrated to the stop time, not interpolated: the balance holds there too
     assert r.power_balance_relative < 1e-6
+    # the default location, on the cubic Hermite between the 1 ms outputs, is within O(h² Δa) of it: the
+    # right output already feels the contact deceleration (measured 15 µs early)
+    h = simulate(m, pv, x0, None, (0.0, 1.0), **kw)
+    assert [e["kind"] for e in h.events] == ["touch-down"]
+    assert abs(h.t[-1] - t_fall) < 50e-6
 
 
 # ---------------------------------------------------------------------------------------------- the robot
@@ -236,13 +243,17 @@ def test_body_launched_in_the_air_reports_its_apex_and_landing(optimal):
     pv = m.parameters(optimal)
     z0, vz, g = 0.02, 0.5, optimal.gravity_m_s2
     x0 = np.r_[0.0, 0, z0, 0.3, 0, z0, 0, 0, vz, 0, 0, vz]
-    r = simulate(m, pv, x0, None, (0.0, 0.3), mode="interpreted", rtol=1e-10, atol=1e-12, stop_at="touch-down")
-    assert [e["kind"] for e in r.events] == ["apex", "touch-down"]
-    ap = r.event("apex")
-    assert ap["t"] == pytest.approx(vz / g, rel=1e-6)
-    assert ap["com_z"] == pytest.approx(z0 + vz ** 2 / (2 * g), rel=1e-9)
     t_td = (vz + np.sqrt(vz ** 2 + 2 * g * z0)) / g
-    assert r.event("touch-down")["t"] == pytest.approx(t_td, rel=1e-5)
+    for loc, td_tol in (("hermite", 2e-5), ("reintegrate", 1e-6)):
+        r = simulate(m, pv, x0, None, (0.0, 0.3), mode="interpreted", rtol=1e-10, atol=1e-12, stop_at="touch-down",
+                     event_location=loc)
+        assert [e["kind"] for e in r.events] == ["apex", "touch-down"]
+        ap = r.event("apex")
+        # in flight the COM moves on a parabola: its Hermite interpolant is exact
+        assert ap["t"] == pytest.approx(vz / g, rel=1e-6)
+        assert ap["com_z"] == pytest.approx(z0 + vz ** 2 / (2 * g), rel=1e-9)
+        # the touch-down interval ends in contact: the Hermite location is O(h² Δa) early (measured 1.6 µs)
+        assert abs(r.event("touch-down")["t"] - t_td) < td_tol, loc
 
 
 def test_failed_run_carries_the_result_up_to_the_last_good_state(optimal):
@@ -254,7 +265,8 @@ def test_failed_run_carries_the_result_up_to_the_last_good_state(optimal):
     pv = m.parameters(optimal)
     x0 = np.r_[0.0, 0, 0.01, 0.3, 0, 0.01, np.zeros(6)]
     with pytest.raises(SimulationError) as ei:
-        simulate(m, pv, x0, None, (0.0, 0.2), mode="interpreted", max_chunk=0.02, max_num_steps=40)
+        simulate(m, pv, x0, None, (0.0, 0.2), mode="interpreted", max_chunk=0.02, max_num_steps=40,
+                 accuracy="legacy")
     e = ei.value
     part = e.partial
     assert isinstance(part, SimulationResult)

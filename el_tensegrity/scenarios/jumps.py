@@ -1,10 +1,10 @@
 """Standard simulation scenarios: settle from a drop, the standard jump, the release jump.
 
-* :func:`rest_state` — the robot at rest on a face (optionally with a held torque on the jumping pair),
-  found by *settling*: a drop from ``drop_height`` simulated with every damping coefficient multiplied by
-  ``damping_boost`` (the static equilibrium does not depend on damping; only the time to reach it does).
-  Independent of the statics module on purpose (a slow test checks that both agree).  Cached in memory per
-  (model, parameters, face, torque, settling options) for as long as the model object lives.
+* :func:`rest_state` — the robot at rest on a face (optionally with a held torque on the jumping pair):
+  by default the static equilibrium on the penalty ground (contact form finding, ~45 ms), or by *settling*
+  (``method="settle"``: a drop simulated with boosted structural damping, ~1.6 s; independent of the
+  statics module — a slow test checks that both agree).  Cached in memory per (model, parameters, face,
+  torque, method, options) for as long as the model object lives.
 * :func:`settle` — the physical drop: the real parameters, from ``drop_height`` onto ``face``.
 * :func:`standard_jump` — from rest on an open face, ramp the torque on the grounded parallel pair
   0 → τ over 0.5 s, hold 1 s, release (torque to zero at 1.5 s), fly, land, stop 1 s after release.
@@ -32,7 +32,7 @@ from ..model.dissipation import STRUCTURAL_DAMPING
 from ..sim.simulate import SimulationResult, simulate
 from ..topology import DEFAULT_FACE
 
-__all__ = ["rest_state", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
+__all__ = ["rest_state", "REST_METHODS", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
            "jump_actuation", "DEFAULT_FACE"]
 
 #: model → {(parameters hash, face, torque, settling options): rest state}; an entry dies with its model
@@ -77,39 +77,106 @@ def _pair(model, face):
     return pair
 
 
-def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, drop_height: float = 0.005,
-               damping_boost: float = 10.0, duration: float = 2.0, mode: str = "compiled",
-               force_tol: float = 0.5, progress: bool = False) -> np.ndarray:
-    """State ``x = [q; v ≈ 0]`` at rest on ``face`` with ``torque`` (N·m) held on the face's jumping pair.
+#: How :func:`rest_state` finds the rest state.
+REST_METHODS = ("formfind", "settle")
 
-    Raises ``RuntimeError`` if the structure is not at rest (max unbalanced node force ``|M a|`` above
-    ``force_tol`` N, real parameters) after ``duration`` s.
+
+def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method: str = "formfind",
+               drop_height: float = 0.005, damping_boost: float = 10.0, duration: float = 2.0,
+               mode: str = "compiled", force_tol: float = 0.5, progress: bool = False) -> np.ndarray:
+    """State ``x = [q; v]`` at rest on ``face`` with ``torque`` (N·m) held on the face's jumping pair.
+
+    ``method``:
+
+    * ``"formfind"`` (default) — the static equilibrium on the penalty ground
+      (:class:`~el_tensegrity.statics.EquilibriumSolver` with ``bc="contact"``: IPOPT on the potential, then
+      a Newton polish of the KKT system; ~45 ms, the solver built once per process), ``v = 0``.  It is solved
+      on the model without member contact (a 6× cheaper NLP to build) and accepted when no member pair
+      touches there: then the member-contact energy and force vanish in a neighbourhood, so the equilibrium
+      is exactly that of the full model; otherwise it is re-solved on the full model from that point.
+    * ``"settle"`` — a drop from ``drop_height`` simulated for ``duration`` s with the structure's damping
+      multiplied by ``damping_boost`` (the static equilibrium does not depend on damping; only the time to
+      reach it does); velocities are kept (the regularised friction "sticks" by a creep of ≲ 1 cm/s).
+      ``drop_height``, ``damping_boost``, ``duration`` and ``mode`` apply to this method only.
+
+    The two agree (slow test ``test_simulated_rest_state_agrees_with_contact_form_finding``) up to the
+    horizontal placement, which any horizontal shift and yaw leave an equilibrium.  Either way the state is
+    verified with the real parameters: ``RuntimeError`` if the largest unbalanced node force ``|M a|``
+    exceeds ``force_tol`` N.  Cached in memory per model object (weakly) and (parameters, face, torque,
+    method, options).
     """
+    if method not in REST_METHODS:
+        raise ValueError(f"method = {method!r} is not allowed: choose one of {REST_METHODS}")
+    if not model.ground:
+        raise ValueError("rest_state needs a model with ground contact: build_model(..., ground=True)")
     pv, torque = _checked_pvec(model, params, torque)
-    key = (hashlib.sha1(pv.tobytes()).hexdigest(), tuple(face), float(torque), drop_height, damping_boost,
-           duration, mode)
+    opts = (drop_height, damping_boost, duration, mode) if method == "settle" else ()
+    key = (hashlib.sha1(pv.tobytes()).hexdigest(), tuple(face), float(torque), method, opts)
     per_model = _REST_CACHE.setdefault(model, {})
     if key in per_model:
         return per_model[key].copy()
+    U = np.zeros(model.nu)
+    if torque:
+        U[list(_pair(model, face))] = torque
+    if method == "settle":
+        x = _settled(model, pv, face, U, drop_height, damping_boost, duration, mode, progress)
+    else:
+        x = _form_found(model, pv, face, U, force_tol)
+    a = model.functions["ode"](x, U, pv).full().ravel()[model.nq:]
+    fres = np.max(np.abs(model.functions["mass_matrix"](pv).full() @ a))
+    if fres > force_tol:
+        how = (f"after {duration} s of settling" if method == "settle"
+               else "at the form-finding equilibrium (bc='contact')")
+        raise RuntimeError(f"rest_state: not at rest {how}: max unbalanced node force {fres:.3g} N > force_tol = "
+                           f"{force_tol} N" + ("; increase duration" if method == "settle" else
+                                               "; try method='settle'"))
+    per_model[key] = x.copy()
+    return x
+
+
+def _settled(model, pv, face, U, drop_height, damping_boost, duration, mode, progress) -> np.ndarray:
+    """The settle: drop from ``drop_height`` with boosted structural damping, torque ramped in over 0.5 s."""
     pvb = _boosted(model, pv, damping_boost)
     q0 = model.reference_configuration(pvb, face=face, height=drop_height)
-    U = np.zeros((3, model.nu))
-    if torque:
-        for k in _pair(model, face):
-            U[1:, k] = torque
-    act = PiecewiseLinear([0.0, min(0.5, duration / 2), duration], U)  # torque ramped in over 0.5 s
+    act = PiecewiseLinear([0.0, min(0.5, duration / 2), duration], np.vstack([np.zeros_like(U), U, U]))
     res = simulate(model, pvb, np.r_[q0, np.zeros(model.nq)], act, (0.0, duration), mode=mode,
                    detect_events=False, progress=progress)
     x = res.x[-1].copy()  # velocities kept: regularised friction "sticks" by a tiny creep velocity
     q, v = model.project(x[:model.nq], x[model.nq:], pv)
-    x = np.r_[q, v]
-    a = model.functions["ode"](x, U[-1], pv).full().ravel()[model.nq:]
-    fres = np.max(np.abs(model.functions["mass_matrix"](pv).full() @ a))
-    if fres > force_tol:
-        raise RuntimeError(f"rest_state: not at rest after {duration} s of settling (max unbalanced node force "
-                           f"{fres:.3g} N > force_tol = {force_tol} N); increase duration")
-    per_model[key] = x.copy()
-    return x
+    return np.r_[q, v]
+
+
+#: model → its twin without member contact (what the rest-state form finding solves on)
+_TWINS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _form_found(model, pv, face, U, force_tol) -> np.ndarray:
+    """The static equilibrium on the penalty ground with the per-leg torques ``U`` (see :func:`rest_state`)."""
+    from ..model import build_model
+    from ..statics import get_solver
+
+    limit = float(model.layout.unpack(pv)["motor_torque_limit"][0])
+    solve_on = model
+    if model.member_contact:
+        solve_on = _TWINS.get(model)
+        if solve_on is None:
+            solve_on = _TWINS[model] = build_model(model.topology, model.fidelity, cable_law=model.cable_law,
+                                                   ground=True, member_contact=False)
+    S = get_solver(model=solve_on, bc="contact", face=tuple(face))
+    pt = S.find(pv, None)
+    if np.any(U != 0):
+        pt = S.find(pv, U, q0=pt.q if pt.finite else None, torque_limit=limit)
+    q = pt.q
+    if model.member_contact and pt.finite:
+        d = model.functions["member_contact"](q, np.zeros(model.nq), pv)[0].full().ravel()
+        if np.any(d < 2 * float(model.layout.unpack(pv)["bar_radius"][0])):
+            # a member pair touches at the equilibrium: the full model's problem differs there
+            pt = get_solver(model=model, bc="contact", face=tuple(face)).find(pv, U, q0=q, torque_limit=limit)
+            q = pt.q
+    if not (pt.finite and pt.solver_ok):
+        raise RuntimeError(f"rest_state: the form finding on face {tuple(face)} failed ({pt.attempts}); try "
+                           f"method='settle'")
+    return np.r_[q, np.zeros(model.nq)]
 
 
 def jump_actuation(model, face=DEFAULT_FACE, torque: float | None = None, ramp: float = 0.5, hold: float = 1.0,
@@ -162,16 +229,17 @@ def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float, t_release:
 
 
 def standard_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, *, mode: str = "compiled",
-                  rtol: float = 1e-6, atol: float = 1e-9, after_release: float = 1.0, progress: bool = False,
-                  x0=None, **kw):
+                  accuracy: str = "default", rtol: float | None = None, atol=None, after_release: float = 1.0,
+                  progress: bool = False, x0=None, rest: str = "formfind", **kw):
     """Standard jump (≈ 2.5 s): returns ``(result, metrics)``.  ``torque`` defaults to the parameters'
-    ``motor_torque``; ``x0`` defaults to :func:`rest_state`; ``kw`` go to :func:`~el_tensegrity.sim.simulate`."""
+    ``motor_torque``; ``x0`` defaults to :func:`rest_state` (by ``rest``: ``"formfind"`` or ``"settle"``);
+    ``accuracy`` / ``rtol`` / ``atol`` and ``kw`` go to :func:`~el_tensegrity.sim.simulate`."""
     t_wall = time.perf_counter()
     pv, torque = _checked_pvec(model, params, torque)
-    x0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress) if x0 is None else x0
+    x0 = rest_state(model, pv, face, 0.0, method=rest, mode=mode, progress=progress) if x0 is None else x0
     act, t_rel = jump_actuation(model, face, torque)
-    res = simulate(model, pv, x0, act, (0.0, t_rel + after_release), mode=mode, rtol=rtol, atol=atol,
-                   progress=progress, **kw)
+    res = simulate(model, pv, x0, act, (0.0, t_rel + after_release), mode=mode, accuracy=accuracy, rtol=rtol,
+                   atol=atol, progress=progress, **kw)
     rest_z = float(res.com[0, 2])
     m = jump_metrics(model, pv, res, rest_z, t_rel)
     m.update({"scenario": "standard-jump", "torque_Nm": float(torque), "face": list(face),
@@ -180,15 +248,17 @@ def standard_jump(model, params, torque: float | None = None, face=DEFAULT_FACE,
 
 
 def release_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, *, mode: str = "compiled",
-                 rtol: float = 1e-6, atol: float = 1e-9, duration: float = 1.0, progress: bool = False, **kw):
+                 accuracy: str = "default", rtol: float | None = None, atol=None, duration: float = 1.0,
+                 progress: bool = False, rest: str = "formfind", **kw):
     """Release jump: from rest with τ (default: the parameters' ``motor_torque``) held on the jumping pair
-    (found by settling), release at t = 0."""
+    (:func:`rest_state` by ``rest``), release at t = 0."""
     t_wall = time.perf_counter()
     pv, torque = _checked_pvec(model, params, torque)
-    x_rest0 = rest_state(model, pv, face, 0.0, mode=mode, progress=progress)
+    x_rest0 = rest_state(model, pv, face, 0.0, method=rest, mode=mode, progress=progress)
     rest_z = float(model.functions["com"](x_rest0[:model.nq], x_rest0[model.nq:], pv)[0][2])
-    x0 = rest_state(model, pv, face, torque, mode=mode, progress=progress)
-    res = simulate(model, pv, x0, None, (0.0, duration), mode=mode, rtol=rtol, atol=atol, progress=progress, **kw)
+    x0 = rest_state(model, pv, face, torque, method=rest, mode=mode, progress=progress)
+    res = simulate(model, pv, x0, None, (0.0, duration), mode=mode, accuracy=accuracy, rtol=rtol, atol=atol,
+                   progress=progress, **kw)
     m = jump_metrics(model, pv, res, rest_z, 0.0)
     m.update({"scenario": "release-jump", "torque_Nm": float(torque), "face": list(face),
               "compressed_com_height_m": float(res.com[0, 2]), "wall_time_s": time.perf_counter() - t_wall})
@@ -196,13 +266,14 @@ def release_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, 
 
 
 def settle(model, params, face=DEFAULT_FACE, *, drop_height: float = 0.02, duration: float = 2.0,
-           mode: str = "compiled", rtol: float = 1e-6, atol: float = 1e-9, progress: bool = False, **kw):
+           mode: str = "compiled", accuracy: str = "default", rtol: float | None = None, atol=None,
+           progress: bool = False, **kw):
     """Drop from ``drop_height`` (lowest node height, m) onto ``face`` with the real parameters."""
     t_wall = time.perf_counter()
     pv = _pvec(model, params)
     q0 = model.reference_configuration(pv, face=face, height=drop_height)
-    res = simulate(model, pv, np.r_[q0, np.zeros(model.nq)], None, (0.0, duration), mode=mode, rtol=rtol,
-                   atol=atol, progress=progress, **kw)
+    res = simulate(model, pv, np.r_[q0, np.zeros(model.nq)], None, (0.0, duration), mode=mode, accuracy=accuracy,
+                   rtol=rtol, atol=atol, progress=progress, **kw)
     contact = np.where(res.depth[-1] > 0)[0]
     m = {
         "scenario": "settle",
@@ -229,7 +300,7 @@ SCENARIOS = {"settle": settle, "standard-jump": standard_jump, "release-jump": r
 
 
 def contact_sensitivity(model, params, factors=(0.5, 2.0), torque: float | None = None, *, mode: str = "compiled",
-                        rtol: float = 1e-6, progress: bool = False) -> list[dict]:
+                        accuracy: str = "default", rtol: float | None = None, progress: bool = False) -> list[dict]:
     """Standard-jump apex with each contact stiffness (ground, member) scaled by each of ``factors``.
 
     Each variant re-settles to its own rest state.  Returns one dict per run with the relative change of
@@ -244,7 +315,7 @@ def contact_sensitivity(model, params, factors=(0.5, 2.0), torque: float | None 
         if name != "nominal":
             vals[name] = vals[name] * f
         pv = model.layout.pack(vals)
-        _, m = standard_jump(model, pv, torque, mode=mode, rtol=rtol, progress=progress)
+        _, m = standard_jump(model, pv, torque, mode=mode, accuracy=accuracy, rtol=rtol, progress=progress)
         row = {"parameter": name, "factor": f, "apex_com_height_m": m["apex_com_height_m"],
                "apex_rise_m": m["apex_rise_m"], "rest_com_height_m": m["rest_com_height_m"],
                "flight_time_s": m["flight_time_s"]}

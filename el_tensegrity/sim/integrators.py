@@ -69,7 +69,7 @@ from ..control.actuation import TorqueParameterisation
 from ..model import DISSIPATION_TERMS
 from ._cache import cached
 
-__all__ = ["integrator", "IntegratorOptions", "IntervalIntegrator", "interval_integrator", "output_fractions",
+__all__ = ["integrator", "IntegratorOptions", "ACCURACY", "IntervalIntegrator", "interval_integrator", "output_fractions",
            "model_functions_for", "METHODS", "LINEAR_SOLVERS", "MODES", "SENSITIVITY_DERIVATIVES"]
 
 MODES = ("compiled", "interpreted")
@@ -89,24 +89,45 @@ SENSITIVITY_DERIVATIVES = ("jac", "fwd", "adj")
 
 
 # ---------------------------------------------------------------------------------------------- options
+#: Named tolerance presets: ``accuracy`` → (rtol, atol), atol one number or (positions m, velocities m/s,
+#: power integrals J).  What each guarantees on the standard jump (apex, clearance, flight time against an
+#: rtol-1e-9 reference; docs/performance.md):
+#:
+#: * ``"default"`` — rtol 1e-5, atol 1e-7 m / 1e-5 m/s / 1e-5 J: apex within 1e-4 relative (measured
+#:   −2.6e-5), clearance and flight time within 5e-4, power balance ~2e-5 of the energy scale; 2.8× fewer
+#:   steps than ``"legacy"``.  The step is limited by the absolute tolerance on the velocities of the light
+#:   end nodes (contact vibration, ~450 Hz modes), which the apex does not need to nm/s.
+#: * ``"reference"`` — rtol 1e-9, atol 1e-12: the tight reference the other presets are measured against.
+#: * ``"legacy"`` — rtol 1e-6, atol 1e-9 on every state: the default before issue 8 (apex within 3e-7).
+ACCURACY = {
+    "default": (1e-5, (1e-7, 1e-5, 1e-5)),
+    "reference": (1e-9, 1e-12),
+    "legacy": (1e-6, 1e-9),
+}
+
+
 @dataclass(frozen=True)
 class IntegratorOptions:
     """Integrator settings; hashable, so they are part of the cache key.
 
-    ``rtol`` is SUNDIALS's relative tolerance; ``atol`` the absolute tolerance — one number for every state
-    (and for the power quadratures), or a triple ``(positions m, velocities m/s, power integrals J)``
-    (SUNDIALS's per-component ``abstolv``); ``max_step`` bounds the step as a fraction of a knot interval
-    (None: unbounded); ``max_num_steps`` bounds the steps per interval.
+    ``accuracy`` names a tolerance preset of :data:`ACCURACY` (``"default"``, ``"reference"``,
+    ``"legacy"``); ``rtol`` / ``atol``, when given, override the preset's (with the CVODES methods a
+    preset's per-component ``atol`` becomes its smallest component).  ``rtol`` is SUNDIALS's relative
+    tolerance; ``atol`` the absolute tolerance — one number for every state (and for the power
+    quadratures), or a triple ``(positions m, velocities m/s, power integrals J)`` (SUNDIALS's
+    per-component ``abstolv``); :attr:`tolerances` gives the pair in force.  ``max_step`` bounds the step
+    as a fraction of a knot interval (None: unbounded); ``max_num_steps`` bounds the steps per interval.
     """
 
     mode: str = "compiled"
     method: str = "idas"
-    rtol: float = 1e-6
-    atol: float | tuple = 1e-9
+    rtol: float | None = None
+    atol: float | tuple | None = None
     linear_solver: str = "csparse"
     max_num_steps: int = 200_000
     max_step: float | None = None
     power_states: bool = True
+    accuracy: str = "default"
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -115,17 +136,15 @@ class IntegratorOptions:
             raise ValueError(f"method = {self.method!r} is not allowed: choose one of {sorted(METHODS)}")
         if self.linear_solver not in LINEAR_SOLVERS:
             raise ValueError(f"linear_solver = {self.linear_solver!r} is not allowed: choose one of {LINEAR_SOLVERS}")
-        object.__setattr__(self, "rtol", _positive("rtol", self.rtol))
-        if isinstance(self.atol, (tuple, list, np.ndarray)):
-            if len(self.atol) != 3:
-                raise ValueError(f"atol = {self.atol!r} is not allowed: one number or (positions, velocities, "
-                                 f"power integrals)")
-            object.__setattr__(self, "atol", tuple(_positive("atol", v) for v in self.atol))
-            if self.method != "idas":
-                raise ValueError(f"atol = {self.atol!r} (per component) is not allowed with method = "
-                                 f"{self.method!r}: SUNDIALS's per-component tolerance is used with 'idas' only")
-        else:
-            object.__setattr__(self, "atol", _positive("atol", self.atol))
+        if not isinstance(self.accuracy, str) or self.accuracy not in ACCURACY:
+            raise ValueError(f"accuracy = {self.accuracy!r} is not allowed: choose one of {tuple(ACCURACY)}")
+        if self.rtol is not None:
+            object.__setattr__(self, "rtol", _positive("rtol", self.rtol))
+        if self.atol is not None:
+            object.__setattr__(self, "atol", _atol(self.atol))
+        if isinstance(self.atol, tuple) and self.method != "idas":
+            raise ValueError(f"atol = {self.atol!r} (per component) is not allowed with method = {self.method!r}: "
+                             f"SUNDIALS's per-component tolerance is used with 'idas' only (give one number)")
         if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, (int, np.integer)) \
                 or self.max_num_steps < 1:
             raise ValueError(f"max_num_steps = {self.max_num_steps!r} is not allowed: must be an integer >= 1")
@@ -137,11 +156,31 @@ class IntegratorOptions:
         if not isinstance(self.power_states, bool):
             raise ValueError(f"power_states = {self.power_states!r} is not allowed: must be True or False")
 
+    @property
+    def tolerances(self) -> tuple:
+        """``(rtol, atol)`` in force: the explicit values where given, else the :data:`ACCURACY` preset's."""
+        rtol, atol = ACCURACY[self.accuracy]
+        if self.atol is not None:
+            atol = self.atol
+        elif isinstance(atol, tuple) and self.method != "idas":
+            atol = min(atol)  # CVODES has no per-component tolerance in CasADi: the tightest component
+        return (rtol if self.rtol is None else self.rtol), atol
+
+    def abstol_vector(self, nq: int, n_pow: int) -> list | None:
+        """SUNDIALS's ``abstolv`` for the states ``[q; v]`` (and ``n_pow`` power integrals), or None when
+        ``atol`` is one number."""
+        atol = self.tolerances[1]
+        if isinstance(atol, float):
+            return None
+        a_q, a_v, a_e = atol
+        return [a_q] * nq + [a_v] * nq + [a_e] * n_pow
+
     def casadi_options(self) -> tuple[str, dict]:
         """(plugin, options) for ``casadi.integrator``."""
         plugin, extra = METHODS[self.method]
-        opts = {"abstol": self.atol if isinstance(self.atol, float) else min(self.atol),
-                "reltol": self.rtol, "max_num_steps": self.max_num_steps,
+        rtol, atol = self.tolerances
+        opts = {"abstol": atol if isinstance(atol, float) else min(atol),
+                "reltol": rtol, "max_num_steps": self.max_num_steps,
                 "show_eval_warnings": False,
                 # the Newton matrix of the sensitivity-augmented system without its second-order term: the
                 # compiled model then needs first derivatives only (convergence, not accuracy, is affected)
@@ -154,6 +193,14 @@ class IntegratorOptions:
         if not self.power_states:
             opts["quad_err_con"] = False
         return plugin, opts
+
+
+def _atol(atol):
+    if isinstance(atol, (tuple, list, np.ndarray)):
+        if len(atol) != 3:
+            raise ValueError(f"atol = {atol!r} is not allowed: one number or (positions, velocities, power integrals)")
+        return tuple(_positive("atol", v) for v in atol)
+    return _positive("atol", atol)
 
 
 def _positive(name, val) -> float:
@@ -222,9 +269,9 @@ class IntervalIntegrator:
         else:
             dae["ode"], dae["quad"] = h * xdot, h * pw
         plugin, opts = options.casadi_options()
-        if not isinstance(options.atol, float):
-            a_q, a_v, a_e = options.atol
-            opts["abstolv"] = [a_q] * model.nq + [a_v] * model.nq + ([a_e] * self.n_pow if options.power_states else [])
+        atolv = options.abstol_vector(model.nq, self.n_pow if options.power_states else 0)
+        if atolv is not None:
+            opts["abstolv"] = atolv
         n = len(taus)
         self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae, 0.0, list(taus), opts)
         self._last = threading.local()  # statistics of this thread's last numeric call

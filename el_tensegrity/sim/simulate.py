@@ -46,8 +46,12 @@ from ..control.actuation import PiecewiseLinear, piecewise_constant
 from ..model import DISSIPATION_TERMS, ENERGY_TERMS
 from .events import EVENT_KINDS, event_signals
 from .integrators import IntegratorOptions, interval_integrator, model_functions_for
+from .observables import LazyExtras, evaluate_mapped, observables
 
-__all__ = ["simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "PiecewiseLinear",
+#: How :func:`simulate` locates an event inside an output interval.
+EVENT_LOCATIONS = ("hermite", "reintegrate")
+
+__all__ = ["EVENT_LOCATIONS", "simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "PiecewiseLinear",
            "piecewise_constant", "EVENT_KINDS", "model_functions_for"]
 
 
@@ -99,7 +103,7 @@ class SimulationResult:
     def __getattr__(self, name):
         ex = self.__dict__.get("extras", {})
         if name in ex:
-            return ex[name]
+            return ex[name]  # a lazy dense output is computed here on first access
         raise AttributeError(f"SimulationResult has no field {name!r}; dense outputs: {sorted(ex)}")
 
     @property
@@ -183,11 +187,12 @@ def _normalise_actuation(actuation, nu, t0, tf):
 
 
 def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str = "compiled",
-             rtol: float = 1e-6, atol: float = 1e-9, dt_out: float = 1e-3, stop_at: str | None = None,
+             accuracy: str = "default", rtol: float | None = None, atol=None, dt_out: float = 1e-3, stop_at: str | None = None,
              stop_delay: float = 0.0, max_chunk: float = 1.0, control_dt: float = 1e-3,
              power_tol: float = 1e-4, max_num_steps: int = 200000, max_step: float | None = None,
              project: bool = True, progress: bool = False, detect_events: bool = True,
-             linear_solver: str = "csparse", power_states: bool = True) -> SimulationResult:
+             event_location: str = "hermite", linear_solver: str = "csparse",
+             power_states: bool = True) -> SimulationResult:
     """Simulate ``model`` from ``x0`` over ``t_span``.
 
     Parameters
@@ -198,10 +203,18 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         table; :func:`piecewise_constant` for zero-order-hold samples) or a controller ``f(t, q, v) -> u``
         evaluated every ``control_dt`` s and held in between.
     mode : ``"compiled"`` (generated C, cached) or ``"interpreted"`` (CasADi SX virtual machine).
-    rtol, atol : IDAS tolerances; ``atol`` one number or (positions m, velocities m/s, power integrals J);
-        ``dt_out`` the dense-output spacing (s).
+    accuracy : tolerance preset (:data:`~el_tensegrity.sim.integrators.ACCURACY`): ``"default"`` (rtol 1e-5,
+        atol 1e-7 m / 1e-5 m/s / 1e-5 J; the standard jump's apex within 1e-4 of the reference),
+        ``"reference"`` (rtol 1e-9, atol 1e-12) or ``"legacy"`` (rtol 1e-6, atol 1e-9: the former default).
+    rtol, atol : IDAS tolerances overriding the preset's; ``atol`` one number or (positions m, velocities m/s,
+        power integrals J).  ``dt_out`` is the dense-output spacing (s).
     stop_at : stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
         ``stop_delay`` s after it.
+    event_location : how an event is located inside the output interval where its guard changes sign:
+        ``"hermite"`` (default) — on the cubic Hermite interpolant of the state between the two outputs
+        (their states and derivatives ``ẋ = F(x, u, p)``): no extra integration; ``"reintegrate"`` — the
+        interval integrated again from its left state on a 64-point sub-grid (the former method; its
+        event state is within ``g h²/8`` of the integrator's, h = dt_out/64).
     power_tol : relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
     max_num_steps : IDAS steps allowed per chunk; ``max_step`` the largest step (s), None = unbounded.
     linear_solver, power_states : see :class:`~el_tensegrity.sim.integrators.IntegratorOptions`.
@@ -211,18 +224,20 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     t0, tf = (float(v) for v in t_span)
     if not (math.isfinite(t0) and math.isfinite(tf) and tf > t0):
         raise ValueError(f"t_span = {t_span!r} is not allowed: need finite t0 < tf")
-    for nm, val in (("rtol", rtol), ("dt_out", dt_out), ("max_chunk", max_chunk),
-                    ("control_dt", control_dt), ("power_tol", power_tol)):
+    for nm, val in (("dt_out", dt_out), ("max_chunk", max_chunk), ("control_dt", control_dt),
+                    ("power_tol", power_tol)) + ((("rtol", rtol),) if rtol is not None else ()):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise ValueError(f"{nm} = {val!r} is not allowed: must be a finite number > 0")
     if stop_at is not None and stop_at not in EVENT_KINDS:
         raise ValueError(f"stop_at = {stop_at!r} is not allowed: choose one of {EVENT_KINDS} or None")
+    if event_location not in EVENT_LOCATIONS:
+        raise ValueError(f"event_location = {event_location!r} is not allowed: choose one of {EVENT_LOCATIONS}")
     if stop_delay < 0:
         raise ValueError(f"stop_delay = {stop_delay} is not allowed: must be >= 0 s")
     if max_step is not None and not (isinstance(max_step, (int, float)) and math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step = {max_step!r} is not allowed: must be None or a finite number > 0 s")
-    opts = IntegratorOptions(mode=mode, method="idas", rtol=rtol, atol=atol, linear_solver=linear_solver,
-                             max_num_steps=max_num_steps, power_states=power_states)
+    opts = IntegratorOptions(mode=mode, method="idas", accuracy=accuracy, rtol=rtol, atol=atol,
+                             linear_solver=linear_solver, max_num_steps=max_num_steps, power_states=power_states)
     pv = params if isinstance(params, np.ndarray) else model.parameters(params)
     pv = np.asarray(pv, float).ravel()
     if pv.size != model.layout.size:
@@ -279,8 +294,9 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         xs.extend(Xc)
         us.extend(uc)
         if detect_events:
-            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]),
-                                _refiner(stepper, ua, ub, a, T))
+            refine = (_refiner(stepper, ua, ub, a, T) if event_location == "reintegrate"
+                      else _interpolator(model, pv, ua, ub, a, T))
+            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]), refine)
             events.extend(new)
             if stop_at and stop_time is None:
                 hit = [e for e in new if e["kind"] == stop_at]
@@ -308,7 +324,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         events = [e for e in events if e["t"] <= stop_time]
     res = _assemble(model, pv, t_arr, X_arr, U_arr, events, power_tol)
     res.stats = {"n_steps": stepper.n_steps, "n_steps_refine": stepper.n_steps_refine, "n_chunks": len(bounds) - 1,
-                 "mode": mode, "rtol": rtol, "atol": atol}
+                 "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0], "atol": opts.tolerances[1]}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
 
@@ -360,18 +376,43 @@ def _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, 
             res = _assemble(model, pv, np.array(t), np.array(X), np.array(U), list(events), power_tol)
     except Exception:  # noqa: BLE001 - a partial result is a courtesy; the integration error is what counts
         return None
-    res.stats = {"n_steps": stepper.n_steps, "mode": stepper.opts.mode, "rtol": stepper.opts.rtol,
-                 "atol": stepper.opts.atol, "failed_at_s": err.t_fail}
+    res.stats = {"n_steps": stepper.n_steps, "mode": stepper.opts.mode, "accuracy": stepper.opts.accuracy,
+                 "rtol": stepper.opts.tolerances[0], "atol": stepper.opts.tolerances[1], "failed_at_s": err.t_fail}
     return res
 
 
 def _refiner(stepper: _Stepper, ua, ub, a, T, n_sub: int = 64):
-    """Return f(t_left, x_left, dt) -> (t_sub, X_sub): re-integration of one output interval on a fine grid."""
-    def refine(tl, xl, dt):
+    """Return f(t_left, x_left, t_right, x_right) -> (t_sub, X_sub): re-integration of one output interval
+    from its left state on a fine grid."""
+    def refine(tl, xl, tr, xr):
+        dt = tr - tl
         s0, s1 = (tl - a) / T, (tl + dt - a) / T
         u0, u1 = ua + (ub - ua) * s0, ua + (ub - ua) * s1
         X = stepper.run(xl, u0, u1, dt, n_sub, refine=True)
         return tl + dt * np.linspace(0, 1, n_sub + 1), np.vstack([xl[None, :], X])
+    return refine
+
+
+def _interpolator(model, pv, ua, ub, a, T, n_sub: int = 64):
+    """Return f(t_left, x_left, t_right, x_right) -> (t_sub, X_sub): the cubic Hermite interpolant of the
+    augmented state ``[x; e]`` between two outputs, from their values and derivatives (``ode_power`` at the
+    two ends, the torque linear in between), on a fine grid.  Its error is O(h⁴ x⁗) where the motion is
+    smooth; across a contact switch (take-off, touch-down) the acceleration has a kink and it is O(h² Δa)."""
+    f = model.functions["ode_power"]
+
+    def deriv(t, x):
+        u = ua + (ub - ua) * (t - a) / T
+        xdot, pw = f(x[:model.nx], u, pv)
+        return np.r_[xdot.full().ravel(), pw.full().ravel()]
+
+    def refine(tl, xl, tr, xr):
+        h = tr - tl
+        fl, fr = deriv(tl, xl), deriv(tr, xr)
+        s = np.linspace(0, 1, n_sub + 1)[:, None]
+        h00, h10, h01, h11 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+        X = h00 * xl[None, :] + h10 * h * fl[None, :] + h01 * xr[None, :] + h11 * h * fr[None, :]
+        X[0], X[-1] = xl, xr
+        return tl + h * s.ravel(), X
     return refine
 
 
@@ -390,19 +431,20 @@ class _EventState:
             # a run that starts airborne is in a flight phase whose apex is still to come
             self.in_flight = bool(zmin[0] > 0)
         for k in range(len(t) - 1):
+            seg = (t[k], X[k], t[k + 1], X[k + 1])
             if not self.in_flight and zmin[k + 1] > 0:
-                out.append(self._locate("take-off", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
+                out.append(self._locate("take-off", model, pv, seg, refine))
                 self.in_flight, self.apex_done = True, False
             elif self.in_flight and zmin[k + 1] <= 0:
-                out.append(self._locate("touch-down", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
+                out.append(self._locate("touch-down", model, pv, seg, refine))
                 self.in_flight = False
             if self.in_flight and not self.apex_done and vz[k] > 0 >= vz[k + 1]:
-                out.append(self._locate("apex", model, pv, t[k], X[k], t[k + 1] - t[k], refine))
+                out.append(self._locate("apex", model, pv, seg, refine))
                 self.apex_done = True
         return out
 
-    def _locate(self, kind, model, pv, tl, xl, dt, refine):
-        ts, Xs = refine(tl, xl, dt)
+    def _locate(self, kind, model, pv, seg, refine):
+        ts, Xs = refine(*seg)
         zmin, vz, zc = event_signals(model, pv, Xs)
         if kind == "touch-down":
             idx = np.where(zmin[1:] <= 0)[0]
@@ -426,25 +468,15 @@ class _EventState:
 
 # ------------------------------------------------------------------------------------------------ assembly
 def _assemble(model, pv, t, X, U, events, power_tol) -> SimulationResult:
+    """The result: energies, COM and power balance now (one mapped call of :func:`observables`), the other
+    dense outputs when they are first read (:class:`~el_tensegrity.sim.observables.LazyExtras`)."""
     nx, nq, nu = model.nx, model.nq, model.nu
     N = t.size
     Q, V = X[:, :nq].T, X[:, nq:nx].T
-    P = np.repeat(pv[:, None], N, axis=1)
-    F = model.functions
-
-    def mp(name, *args):
-        out = F[name].map(N)(*args)
-        out = out if isinstance(out, (tuple, list)) else (out,)
-        return [o.full().T for o in out]
-
-    e_out = mp("energy", Q, V, P)
-    energy = {nm: e_out[k].ravel() for k, nm in enumerate(list(ENERGY_TERMS) + ["total"])}
-    a, lam = mp("dynamics", Q, V, U.T, P)
-    alpha = mp("joint_angles", Q, P)[0]
-    length, tension, taut = mp("cables", Q, V, P)
-    fn, depth = mp("contact", Q, V, P)
-    com, com_vel, _ = mp("com", Q, V, P)
-    md, mf = mp("member_contact", Q, V, P)
+    obs = evaluate_mapped(observables(model), [X[:, :nx].T, pv[:, None]], N)
+    n_e = len(ENERGY_TERMS) + 1
+    energy = {nm: obs[k].ravel() for k, nm in enumerate(list(ENERGY_TERMS) + ["total"])}
+    com, com_vel = obs[n_e], obs[n_e + 1]
     nd = len(DISSIPATION_TERMS)
     diss = {nm: X[:, nx + k].copy() for k, nm in enumerate(DISSIPATION_TERMS)}
     W = X[:, nx + nd:nx + nd + nu].copy()
@@ -454,9 +486,7 @@ def _assemble(model, pv, t, X, U, events, power_tol) -> SimulationResult:
     Vtot = energy["total"] - T
     scale = max(float(np.max(T)), float(np.max(np.abs(Vtot - Vtot[0]))), float(D_tot[-1]),
                 float(np.sum(np.abs(W[-1]))), 1e-9)
-    extras = {"a": a, "lam": lam, "joint_angles": alpha, "cable_length": length, "cable_tension": tension,
-              "cable_taut": taut, "normal_force": fn, "depth": depth, "com": com, "com_vel": com_vel,
-              "member_distance": md, "member_force": mf, "dissipated_total": D_tot}
+    extras = LazyExtras(model, pv, Q, V, U.T, {"com": com, "com_vel": com_vel, "dissipated_total": D_tot})
     res = SimulationResult(t=t, x=X[:, :nx], u=U, nq=nq, extras=extras, energy=energy, dissipated=diss,
                            motor_work=W, events=events, power_residual=resid, energy_scale=scale)
     rel = res.power_balance_relative
