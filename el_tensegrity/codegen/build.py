@@ -5,9 +5,14 @@ library ``el_<key[:12]>_<build>.so`` and ``manifest.json``.  It neither loads no
 never touches the cache (that is :mod:`el_tensegrity.codegen.cache`).
 
 Translation units (:func:`plan_units`): one for the ordinary functions (``DEFAULT_FLAGS``), one per very
-large function (``LARGE_FLAGS``, CasADi's ``avoid_stack``), and Jacobians above ``BLOCK_INSTRUCTIONS`` as
-interleaved column blocks (one unit each) behind a small wrapper with the ``jac_<name>`` signature; the units
-compile in parallel (``jobs`` at a time, largest first) and are linked into one library.  Every function gets
+large function (``LARGE_FLAGS``, CasADi's ``avoid_stack``).  Derivatives come in two ways
+(``jacobian``): ``"structured"`` (default, for ``ode_power`` / ``ode`` of a model with the element structure
+of :mod:`el_tensegrity.model.structure`) — the Jacobian by groups (x, u, p), the forward and the reverse
+directional derivative assembled from mapped element derivatives (:mod:`el_tensegrity.codegen.structured`,
+one unit), and ``jac_<name>`` as a small C wrapper that evaluates only the requested groups; ``"symbolic"``
+— CasADi's AD of the whole Function, with Jacobians above ``BLOCK_INSTRUCTIONS`` as interleaved column
+blocks (one unit each) behind a small wrapper with the ``jac_<name>`` signature.  The units compile in
+parallel (``jobs`` at a time, largest first) and are linked into one library.  Every SX function gets
 ``casadi.cse`` first.  Each compiler call runs through :func:`el_tensegrity.codegen.processes.run`, so it
 dies with this process.
 """
@@ -102,19 +107,43 @@ def _jacobian_wrapper(J: ca.Function, f: ca.Function, block_fns, plans) -> ca.Fu
     return ca.Function(J.name(), mx, outs, J.name_in(), J.name_out())
 
 
-def plan_units(model, names, der, stem: str, flags, large_flags):
+def plan_units(model, names, der, stem: str, flags, large_flags, jacobian: str = "structured"):
     """Decide what goes into which translation unit.
 
-    Returns (units, splits, counts): units = [(c_file, flags, [Functions], avoid_stack)] for ordinary
-    functions (one unit) and very large ones (one unit each, ``large_flags``, ``avoid_stack``); splits =
-    [(f, J, blocks)] for Jacobians larger than ``BLOCK_INSTRUCTIONS``, compiled as column blocks (one unit
-    each, in parallel) plus a small wrapper with ``J``'s signature; counts = instructions per generated function.
+    Returns (units, splits, counts, structured): units = [(c_file, flags, [Functions] or C source text, avoid_stack)]
+    for ordinary functions (one unit), very large ones (one unit each, ``large_flags``, ``avoid_stack``),
+    the structured derivatives (one unit) and their ``jac_<name>`` wrappers (C text); splits = [(f, J,
+    blocks)] for symbolic Jacobians larger than ``BLOCK_INSTRUCTIONS``, compiled as column blocks (one unit
+    each, in parallel) plus a small wrapper with ``J``'s signature; counts = instructions per generated
+    function (for the structured ones an estimate of the operations per evaluation, mapped calls counted);
+    structured = the names whose derivatives are structured.
     """
-    small, large, splits = [], [], []
+    from ..model.structure import structure
+    from .structured import GROUPS, Structured
+
+    small, large, splits, structured, wrappers, done_structured = [], [], [], [], [], []
+    st = structure(model) if jacobian == "structured" and any(
+        n in K.STRUCTURED_FUNCTIONS and der.get(n) for n in names) else None
+    counts: dict = {}
     for n in names:
         f = model.functions[n]
         group = [f]
         kinds = der.get(n, ())
+        if st is not None and n in K.STRUCTURED_FUNCTIONS and kinds:
+            S = Structured(model, st, f"{stem}_{n}", n)
+            if "jac" in kinds:
+                J = f.jacobian()
+                gfs = {g: S.jacobian_group(g, J) for g in GROUPS}
+                structured.extend(gfs.values())
+                wrappers.append((J, {g: F.name() for g, F in gfs.items()}))
+                counts[J.name()] = sum(S.costs[F.name()] for F in gfs.values())
+            for kind, make, ref in (("fwd", S.forward, f.forward), ("adj", S.reverse, f.reverse)):
+                if kind in kinds:
+                    F = make(ref(1))
+                    structured.append(F)
+                    counts[F.name()] = S.costs[F.name()]
+            done_structured.append(n)
+            kinds = ()
         if "jac" in kinds:
             J = f.jacobian()
             nb = int(np.ceil(J.n_instructions() / K.BLOCK_INSTRUCTIONS))
@@ -130,22 +159,31 @@ def plan_units(model, names, der, stem: str, flags, large_flags):
         for g in group:
             g = _cse(g)
             (large if g.n_instructions() > K.LARGE_INSTRUCTIONS else small).append(g)
-    counts = {g.name(): int(g.n_instructions()) for g in small + large}
+    counts.update({g.name(): int(g.n_instructions()) for g in small + large})
     for f, J, blocks in splits:
         counts[J.name()] = int(sum(b.n_instructions() for b, _ in blocks))
     units = []
     if small:
         units.append((f"{stem}_0.c", tuple(flags), small, False))
+    if structured:
+        from .structured import wrapper_source
+
+        units.append((f"{stem}_D.c", tuple(flags), structured, False))
+        units.append((f"{stem}_W.c", tuple(flags), "".join(wrapper_source(J, J.name(), g) for J, g in wrappers),
+                      False))
     for k, g in enumerate(large):
         units.append((f"{stem}_L{k}.c", tuple(large_flags), [g], True))
     for s, (_, _, blocks) in enumerate(splits):
         for b, (fb, _) in enumerate(blocks):
             units.append((f"{stem}_S{s}b{b}.c", tuple(large_flags), [fb], True))
-    return units, splits, counts
+    return units, splits, counts, done_structured
 
 
 # ---------------------------------------------------------------------------------------------- compiling
 def _write_unit(outdir: Path, cname: str, fs, avoid_stack: bool) -> None:
+    if isinstance(fs, str):  # C source written here (the structured Jacobian's wrapper)
+        (outdir / cname).write_text(fs)
+        return
     opts = {"with_header": False}
     if avoid_stack:  # very large: work vector instead of locals (gcc -O1 needs 1.8 GB instead of 9 GB)
         opts["avoid_stack"] = True
@@ -197,13 +235,13 @@ def _compile_objects(cc: str, units, workdir: Path, jobs: int) -> dict:
 def _link(cc: str, units, splits, workdir: Path, stem: str, lib_name: str, flags, jobs: int):
     """Compile every unit, assemble split Jacobians, link one library; returns [(c, flags, names, s)]."""
     seconds = _compile_objects(cc, [(c, fl) for c, fl, _, _ in units], workdir, jobs)
-    done = [(c, fl, [g.name() for g in fs], seconds.get(c)) for c, fl, fs, _ in units]
+    done = [(c, fl, _unit_names(fs), seconds.get(c)) for c, fl, fs, _ in units]
     objs = [c[:-2] + ".o" for c, _, _, _ in units]
     if splits:
         # the blocks as externals (from a temporary library) so that the wrapper's generated code calls
         # them by symbol; the final link resolves those symbols inside the one library
         block_names = {fb.name() for _, _, blocks in splits for fb, _ in blocks}
-        block_objs = [c[:-2] + ".o" for c, _, fs, _ in units if fs[0].name() in block_names]
+        block_objs = [c[:-2] + ".o" for c, _, fs, _ in units if _unit_names(fs)[0] in block_names]
         tmp_lib = workdir / f"{stem}_blocks_tmp.so"
         _run_compiler([cc, "-shared", *block_objs, "-o", tmp_lib.name, "-lm"], workdir)
         imp = ca.Importer(str(tmp_lib), "dll")
@@ -229,6 +267,15 @@ def _link(cc: str, units, splits, workdir: Path, stem: str, lib_name: str, flags
     return done
 
 
+def _unit_names(fs) -> list[str]:
+    """Names of what a unit defines (for a C-text unit: its ``jac_<name>`` wrappers)."""
+    if isinstance(fs, str):
+        import re
+
+        return [n for n in re.findall(r"CASADI_SYMBOL_EXPORT int (jac_\w+)\(", fs) if not n.endswith("_work")]
+    return [g.name() for g in fs]
+
+
 def describe(model, names, der) -> str:
     """What a library holds, for messages: ``compiling ode + jac_ode, ... of the jointed prism-3bar model``."""
     t = model.topology
@@ -247,7 +294,7 @@ def compile_library(model, spec: K.Spec, workdir: Path, progress: bool, jobs: in
     stem = f"el_{spec.key[:12]}"
     lib_name = f"{stem}_{uuid.uuid4().hex[:8]}.so"  # unique per build: never confused with a dlopen-ed copy
     t0 = time.perf_counter()
-    units, splits, counts = plan_units(model, names, der, stem, flags, large_flags)
+    units, splits, counts, structured = plan_units(model, names, der, stem, flags, large_flags, spec.jacobian)
     for c, _, fs, avoid in units:
         _write_unit(workdir, c, fs, avoid)
     t_gen = time.perf_counter() - t0
@@ -271,6 +318,7 @@ def compile_library(model, spec: K.Spec, workdir: Path, progress: bool, jobs: in
                         "bytes": (workdir / c).stat().st_size, "compile_s": sec}
                     for c, fl, fs, sec in done},
         "instructions": counts, "functions": list(names), "derivatives": {n: list(k) for n, k in der.items()},
+        "jacobian": spec.jacobian, "structured": structured,
         "codegen_s": round(t_gen, 3), "compile_s": round(t_cc, 3),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }

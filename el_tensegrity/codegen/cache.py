@@ -480,8 +480,8 @@ def _private(model, spec: Spec, progress: bool, jobs: int) -> dict:
 
 # ---------------------------------------------------------------------------------------------- the call
 def model_functions(model, mode: str = "compiled", names=None, cache=None, progress: bool = True, *,
-                    derivatives: dict | None = None, flags=None, large_flags=None, jobs: int | None = None
-                    ) -> dict[str, ca.Function]:
+                    derivatives: dict | None = None, flags=None, large_flags=None, jobs: int | None = None,
+                    jacobian: str = "structured") -> dict[str, ca.Function]:
     """The model's Functions, compiled to C and cached, or interpreted.
 
     Parameters
@@ -499,6 +499,10 @@ def model_functions(model, mode: str = "compiled", names=None, cache=None, progr
     flags, large_flags : compiler flags for ordinary / very large functions (default
         :data:`DEFAULT_FLAGS`, :data:`LARGE_FLAGS`).
     jobs : parallel compiler processes (default: min(2, CPU count)).
+    jacobian : ``"structured"`` (default: the derivatives of ``ode_power`` / ``ode`` assembled from the model's
+        element structure, :mod:`el_tensegrity.codegen.structured` — a small library, seconds to compile,
+        a 4–10× cheaper Jacobian) or ``"symbolic"`` (CasADi's AD of the whole Function, split into column
+        blocks; the former method, kept while both agree).
 
     Returns a dict name → ``casadi.Function`` with the same names, inputs, outputs and sparsities as
     ``model.functions[name]``.  Raises :class:`CacheError` when compiling or verifying fails.  A cache
@@ -515,7 +519,7 @@ def model_functions(model, mode: str = "compiled", names=None, cache=None, progr
         jobs = max(1, min(2, os.cpu_count() or 1))
     if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
         raise ValueError(f"jobs = {jobs!r} is not allowed: must be an integer >= 1")
-    spec = spec_for(model, names, derivatives=derivatives, flags=flags, large_flags=large_flags)
+    spec = spec_for(model, names, derivatives=derivatives, flags=flags, large_flags=large_flags, jacobian=jacobian)
     if cache is not False:
         root = cache_root(cache)
         try:

@@ -27,11 +27,11 @@ from pathlib import Path
 import casadi as ca
 
 __all__ = ["CacheError", "STATS", "CODEGEN_VERSION", "DEFAULT_FLAGS", "LARGE_FLAGS", "LARGE_INSTRUCTIONS",
-           "BLOCK_INSTRUCTIONS", "DEFAULT_DERIVATIVES", "Spec", "spec_for", "cache_key", "compiler",
+           "BLOCK_INSTRUCTIONS", "DEFAULT_DERIVATIVES", "JACOBIANS", "Spec", "spec_for", "cache_key", "compiler",
            "names_and_derivatives", "sha256_file"]
 
 #: Bump when the way code is generated or laid out changes (invalidates every cache entry).
-CODEGEN_VERSION = 4
+CODEGEN_VERSION = 5
 #: Compiler flags for ordinary functions (the RHS, energies, ...): cheap to compile, run often.
 DEFAULT_FLAGS: tuple[str, ...] = ("-O1",)
 #: Flags for very large functions (the ODE Jacobian): see docs/compiled.md for the measured trade-off.
@@ -44,6 +44,12 @@ BLOCK_INSTRUCTIONS = 120_000
 #: Derivatives compiled with each function: "jac" (full Jacobian), "fwd" (1 forward), "adj" (1 reverse).
 DEFAULT_DERIVATIVES: dict[str, tuple[str, ...]] = {"ode": ("jac", "fwd", "adj")}
 DERIVATIVE_KINDS = ("jac", "fwd", "adj")
+#: How derivatives are generated: ``"structured"`` — from the model's element structure
+#: (:mod:`el_tensegrity.codegen.structured`; for the functions of :data:`STRUCTURED_FUNCTIONS` of a model that
+#: has it, the others as ``"symbolic"``); ``"symbolic"`` — CasADi's AD of the whole Function (column blocks).
+JACOBIANS = ("structured", "symbolic")
+#: The Functions whose derivatives the element structure provides.
+STRUCTURED_FUNCTIONS = ("ode_power", "ode")
 
 #: Counters for tests and diagnostics: compiler invocations, cache hits, rebuilds of corrupt entries, lost
 #: publish races, probes run in a child process, entries quarantined after a crash, waits for another
@@ -130,7 +136,7 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def key_material(model, names, der, flags, large_flags, cc_id) -> dict:
+def key_material(model, names, der, flags, large_flags, cc_id, jacobian: str = "structured") -> dict:
     """Everything the library depends on (the input of the content hash; stored in the manifest)."""
     from .. import __version__
 
@@ -147,6 +153,7 @@ def key_material(model, names, der, flags, large_flags, cc_id) -> dict:
         "model": model.key(),
         "functions": {n: hashlib.sha256(model.functions[n].serialize().encode()).hexdigest() for n in names},
         "derivatives": {n: list(k) for n, k in der.items()},
+        "jacobian": jacobian,
     }
 
 
@@ -166,19 +173,25 @@ class Spec:
     cc: str
     material: dict
     key: str
+    jacobian: str = "structured"
 
 
-def spec_for(model, names=None, *, derivatives=None, flags=None, large_flags=None) -> Spec:
+def spec_for(model, names=None, *, derivatives=None, flags=None, large_flags=None,
+             jacobian: str = "structured") -> Spec:
     """Check the arguments of :func:`~el_tensegrity.codegen.model_functions` and compute the key."""
     names, der = names_and_derivatives(model, names, derivatives)
     flags = _flags(flags, DEFAULT_FLAGS, "flags")
     large_flags = _flags(large_flags, LARGE_FLAGS, "large_flags")
+    if jacobian not in JACOBIANS:
+        raise ValueError(f"jacobian = {jacobian!r} is not allowed: choose one of {JACOBIANS}")
     cc, cc_id = compiler()
-    material = key_material(model, names, der, flags, large_flags, cc_id)
-    return Spec(tuple(names), der, flags, large_flags, cc, material, key_of(material))
+    material = key_material(model, names, der, flags, large_flags, cc_id, jacobian)
+    return Spec(tuple(names), der, flags, large_flags, cc, material, key_of(material), jacobian)
 
 
-def cache_key(model, names=None, *, derivatives=None, flags=None, large_flags=None) -> str:
+def cache_key(model, names=None, *, derivatives=None, flags=None, large_flags=None,
+              jacobian: str = "structured") -> str:
     """The content key (64 hex digits) under which :func:`~el_tensegrity.codegen.model_functions` caches
     this build."""
-    return spec_for(model, names, derivatives=derivatives, flags=flags, large_flags=large_flags).key
+    return spec_for(model, names, derivatives=derivatives, flags=flags, large_flags=large_flags,
+                    jacobian=jacobian).key

@@ -211,9 +211,11 @@ class MemberContact:
 
     @cached_property
     def _forces(self):
-        """Normal forces per pair and the elastic and damping end forces (3-vectors) per segment end."""
+        """Normal forces per pair, the elastic and damping end forces (3-vectors) per segment end (summed over
+        the pairs), and per pair its four ``(end, elastic force, damping force)``."""
         normal = []
         end_forces: dict = {}
+        per_pair = []
         elastic_normal = self.elastic_normal
         for r, (ends, weights, n_ab) in enumerate(self.geometry):
             rel_v = sum(w * self._velocity(e) for w, e in zip(weights, ends))  # ḋ = n·(v_P − v_Q)
@@ -222,10 +224,20 @@ class MemberContact:
                 self.penetration[r] / (MEMBER_DAMPING_RAMP * self.radius), 1)
             fn = ca.fmax(elastic_normal[r] + c_eff * pen_rate, 0)
             normal.append(fn)
+            pair = []
             for w, e in zip(weights, ends):
+                el, damp = w * elastic_normal[r] * n_ab, w * (fn - elastic_normal[r]) * n_ab
                 f_el, f_damp = end_forces.get(e, (0, 0))
-                end_forces[e] = (f_el + w * elastic_normal[r] * n_ab, f_damp + w * (fn - elastic_normal[r]) * n_ab)
-        return (ca.vertcat(*normal) if normal else ca.SX(0, 1)), end_forces
+                end_forces[e] = (f_el + el, f_damp + damp)
+                pair.append((e, el, damp))
+            per_pair.append(pair)
+        return (ca.vertcat(*normal) if normal else ca.SX(0, 1)), end_forces, per_pair
+
+    @property
+    def pair_end_forces(self) -> list:
+        """Per pair, its four ``(end, elastic force, damping force)`` (3-vectors, N): the pair's share of
+        :attr:`elastic_force` and :attr:`damping_force` (what a per-pair Jacobian is built from)."""
+        return self._forces[2]
 
     @property
     def normal_force(self) -> ca.SX:

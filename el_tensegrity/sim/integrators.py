@@ -65,6 +65,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ..codegen.key import JACOBIANS
 from ..control.actuation import TorqueParameterisation
 from ..model import DISSIPATION_TERMS
 from ._cache import cached
@@ -128,6 +129,7 @@ class IntegratorOptions:
     max_step: float | None = None
     power_states: bool = True
     accuracy: str = "default"
+    jacobian: str = "structured"
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -155,6 +157,8 @@ class IntegratorOptions:
             object.__setattr__(self, "max_step", float(self.max_step))
         if not isinstance(self.power_states, bool):
             raise ValueError(f"power_states = {self.power_states!r} is not allowed: must be True or False")
+        if self.jacobian not in JACOBIANS:
+            raise ValueError(f"jacobian = {self.jacobian!r} is not allowed: choose one of {JACOBIANS}")
 
     @property
     def tolerances(self) -> tuple:
@@ -218,9 +222,11 @@ def _options(options, kw) -> IntegratorOptions:
 
 
 # ---------------------------------------------------------------------------------------------- model functions
-def model_functions_for(model, mode: str = "compiled", names=("ode_power",), progress: bool = False) -> dict:
+def model_functions_for(model, mode: str = "compiled", names=("ode_power",), progress: bool = False,
+                        jacobian: str = "structured") -> dict:
     """The model Functions the integrators call: compiled (content-hash cached C with the derivatives of
-    :data:`SENSITIVITY_DERIVATIVES`, :func:`el_tensegrity.codegen.model_functions`) or interpreted (SX)."""
+    :data:`SENSITIVITY_DERIVATIVES`, ``jacobian`` ``"structured"`` or ``"symbolic"``,
+    :func:`el_tensegrity.codegen.model_functions`) or interpreted (SX)."""
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r} is not allowed: choose 'compiled' or 'interpreted'")
     names = tuple(names)
@@ -231,9 +237,9 @@ def model_functions_for(model, mode: str = "compiled", names=("ode_power",), pro
         from ..codegen import model_functions
 
         return model_functions(model, mode="compiled", names=list(names), progress=progress,
-                               derivatives={n: SENSITIVITY_DERIVATIVES for n in names})
+                               derivatives={n: SENSITIVITY_DERIVATIVES for n in names}, jacobian=jacobian)
 
-    return cached(model, ("model_functions", mode, names), build)
+    return cached(model, ("model_functions", mode, names, jacobian), build)
 
 
 # ---------------------------------------------------------------------------------------------- one interval
@@ -255,7 +261,7 @@ class IntervalIntegrator:
         self.taus, self.options = taus, options
         self.nx, self.nu, self.n_p = model.nx, model.nu, model.layout.size
         self.n_pow = len(DISSIPATION_TERMS) + model.nu
-        fn = model_functions_for(model, options.mode, progress=progress)["ode_power"]
+        fn = model_functions_for(model, options.mode, progress=progress, jacobian=options.jacobian)["ode_power"]
         S = ca.SX if options.mode == "interpreted" else ca.MX  # an SX DAE inlines the interpreted model
         nx, nu, n_p = self.nx, self.nu, self.n_p
         xa = S.sym("x", nx + self.n_pow) if options.power_states else S.sym("x", nx)

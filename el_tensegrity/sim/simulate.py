@@ -191,8 +191,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
              stop_delay: float = 0.0, max_chunk: float = 1.0, control_dt: float = 1e-3,
              power_tol: float = 1e-4, max_num_steps: int = 200000, max_step: float | None = None,
              project: bool = True, progress: bool = False, detect_events: bool = True,
-             event_location: str = "hermite", linear_solver: str = "csparse",
-             power_states: bool = True) -> SimulationResult:
+             event_location: str = "hermite", linear_solver: str = "csparse", power_states: bool = True,
+             jacobian: str = "structured") -> SimulationResult:
     """Simulate ``model`` from ``x0`` over ``t_span``.
 
     Parameters
@@ -217,7 +217,9 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         event state is within ``g h²/8`` of the integrator's, h = dt_out/64).
     power_tol : relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
     max_num_steps : IDAS steps allowed per chunk; ``max_step`` the largest step (s), None = unbounded.
-    linear_solver, power_states : see :class:`~el_tensegrity.sim.integrators.IntegratorOptions`.
+    linear_solver, power_states, jacobian : see :class:`~el_tensegrity.sim.integrators.IntegratorOptions`
+        (``jacobian="symbolic"``: the Newton matrix from CasADi's AD of the whole right-hand side, the former
+        library; ``"structured"`` is exact too, 4–10× cheaper, and compiles in seconds).
     progress : print the simulated time to stderr after every chunk.
     """
     t_wall0 = time.perf_counter()
@@ -237,7 +239,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     if max_step is not None and not (isinstance(max_step, (int, float)) and math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step = {max_step!r} is not allowed: must be None or a finite number > 0 s")
     opts = IntegratorOptions(mode=mode, method="idas", accuracy=accuracy, rtol=rtol, atol=atol,
-                             linear_solver=linear_solver, max_num_steps=max_num_steps, power_states=power_states)
+                             linear_solver=linear_solver, max_num_steps=max_num_steps, power_states=power_states,
+                             jacobian=jacobian)
     pv = params if isinstance(params, np.ndarray) else model.parameters(params)
     pv = np.asarray(pv, float).ravel()
     if pv.size != model.layout.size:
