@@ -571,8 +571,8 @@ def test_jacobian_split_into_column_blocks_agrees(prism_model, tmp_path, monkeyp
     the jac_ode signature; forced here on the small model by lowering the block size."""
     monkeypatch.setattr(K, "BLOCK_INSTRUCTIONS", 5_000)
     fns = CG.model_functions(prism_model, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path,
-                            progress=False)
-    man = CG.cache_entry(prism_model, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
+                            progress=False, jacobian="symbolic")
+    man = CG.cache_entry(prism_model, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)}, jacobian="symbolic")
     blocks = [c for c, u in man["sources"].items() if any("_jb" in f for f in u["functions"])]
     assert len(blocks) >= 3, man["sources"]
     Jc, Ji = fns["ode"].jacobian(), prism_model["ode"].jacobian()
@@ -591,8 +591,9 @@ def test_ground_model_split_jacobian_agrees(tmp_path):
     """The model with ground contact: its ode Jacobian (~580 k instructions) is compiled as several
     column blocks; it must equal the interpreted Jacobian, also with nodes in contact."""
     m = et.build_model(et.icosahedron(), "jointed", ground=True)
-    fns = CG.model_functions(m, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path, progress=False)
-    man = CG.cache_entry(m, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)})
+    fns = CG.model_functions(m, names=["ode"], derivatives={"ode": ("jac",)}, cache=tmp_path, progress=False,
+                             jacobian="symbolic")
+    man = CG.cache_entry(m, ["ode"], cache=tmp_path, derivatives={"ode": ("jac",)}, jacobian="symbolic")
     assert sum(any("_jb" in f for f in u["functions"]) for u in man["sources"].values()) >= 3
     pv = m.parameters(et.preset("optimal"))
     rng = np.random.default_rng(20)

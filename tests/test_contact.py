@@ -98,15 +98,19 @@ def test_drop_from_height_meets_ground_at_sqrt_2gh(optimal):
     h = 0.05
     m, pv = _bar_model(optimal)
     q0 = np.array([0.0, 0, h, 0.3, 0, h])
-    r = simulate(m, pv, np.r_[q0, np.zeros(6)], None, (0.0, 0.12), mode="interpreted", rtol=1e-9, atol=1e-12,
-                 dt_out=1e-3)
     g = optimal.gravity_m_s2
-    td = r.event("touch-down")
-    assert td is not None
-    assert td["t"] == pytest.approx(np.sqrt(2 * h / g), rel=1e-4)
-    assert -td["com_vz"] == pytest.approx(np.sqrt(2 * g * h), rel=1e-4)
-    assert r.events[0]["kind"] == "touch-down"  # starts in flight: the first event is the touch-down
-    assert r.power_balance_relative < 1e-6
+    # located by re-integrating the bracketing output interval, and on the Hermite interpolant between the
+    # 1 ms outputs (the right one already decelerated by the contact: O(h² Δa) early, measured 13 µs)
+    for loc, t_tol in (("reintegrate", 1e-4 * np.sqrt(2 * h / g)), ("hermite", 2e-5)):
+        r = simulate(m, pv, np.r_[q0, np.zeros(6)], None, (0.0, 0.12), mode="interpreted", rtol=1e-9,
+                     atol=1e-12, dt_out=1e-3, event_location=loc)
+        td = r.event("touch-down")
+        assert td is not None
+        assert abs(td["t"] - np.sqrt(2 * h / g)) < t_tol, loc
+        if loc == "reintegrate":
+            assert -td["com_vz"] == pytest.approx(np.sqrt(2 * g * h), rel=1e-4)
+        assert r.events[0]["kind"] == "touch-down"  # starts in flight: the first event is the touch-down
+        assert r.power_balance_relative < 1e-6
 
 
 def test_sliding_bar_decelerates_at_mu_k_g_and_stops(optimal):

@@ -66,7 +66,7 @@ def test_bad_options_name_the_option():
     for kw, msg in [({"mode": "jit"}, "mode"), ({"rtol": 0.0}, "rtol"), ({"linear_solver": "magic"}, "linear_solver"),
                     ({"method": "rk4"}, "method"), ({"max_num_steps": 0}, "max_num_steps"),
                     ({"max_step": -1.0}, "max_step"), ({"atol": (1e-9, 1e-9)}, "atol"),
-                    ({"atol": (1e-9, 1e-9, 1e-9), "method": "adams"}, "atol")]:
+                    ({"accuracy": "fast"}, "accuracy"), ({"jacobian": "numeric"}, "jacobian")]:
         with pytest.raises(ValueError, match=msg):
             IntegratorOptions(**kw)
 

@@ -25,7 +25,10 @@ def add_arguments(ap) -> None:
                     help="scenario (default standard-jump)")
     ap.add_argument("--torque", type=float, default=None, help="jump torque on the grounded parallel pair, N·m "
                     "(default: the parameters' motor_torque_Nm, 50; at most motor_torque_limit_Nm)")
-    ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
+    ap.add_argument("--accuracy", default="default", choices=["default", "reference", "legacy"],
+                    help="tolerance preset (default: rtol 1e-5, atol 1e-7 m / 1e-5 m/s / 1e-5 J, the apex within "
+                         "1e-4 of the tight reference; reference: rtol 1e-9; legacy: rtol 1e-6, atol 1e-9)")
+    ap.add_argument("--rtol", type=float, default=None, help="IDAS relative tolerance overriding the preset's")
     ap.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
                     f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
     ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON")
@@ -46,7 +49,7 @@ def run(args) -> int:
     from ..scenarios import SCENARIOS, check_torque
     from ..topology import icosahedron
 
-    if not (0 < args.rtol < 1):
+    if args.rtol is not None and not (0 < args.rtol < 1):
         raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
     if not args.power_tol > 0:
         raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be > 0")
@@ -58,14 +61,15 @@ def run(args) -> int:
     pv = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
     fn = SCENARIOS[args.scenario]
-    kw = {"mode": mode, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
+    kw = {"mode": mode, "accuracy": args.accuracy, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
     if args.scenario != "settle":
         kw["torque"] = torque
     res, m = fn(model, pv, **kw)
     m["wall_time_s"] = time.perf_counter() - t0
-    m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol,
+    m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": args.accuracy, "rtol": res.stats.get("rtol"),
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
-    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, rtol {args.rtol:g})")
+    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, accuracy {args.accuracy}, "
+          f"rtol {res.stats.get('rtol'):g})")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":
         print(f"  final kinetic energy {m['final_kinetic_energy_J']:.3g} J, contact nodes "

@@ -112,11 +112,13 @@ class IntegratorOptions:
     """Integrator settings; hashable, so they are part of the cache key.
 
     ``accuracy`` names a tolerance preset of :data:`ACCURACY` (``"default"``, ``"reference"``,
-    ``"legacy"``); ``rtol`` / ``atol``, when given, override the preset's (with the CVODES methods a
-    preset's per-component ``atol`` becomes its smallest component).  ``rtol`` is SUNDIALS's relative
+    ``"legacy"``); ``rtol`` / ``atol``, when given, override the preset's.  ``rtol`` is SUNDIALS's relative
     tolerance; ``atol`` the absolute tolerance — one number for every state (and for the power
-    quadratures), or a triple ``(positions m, velocities m/s, power integrals J)`` (SUNDIALS's
-    per-component ``abstolv``); :attr:`tolerances` gives the pair in force.  ``max_step`` bounds the step
+    quadratures), or a triple ``(positions m, velocities m/s, power integrals J)``; :attr:`tolerances`
+    gives the pair in force.  A per-component ``atol`` is realised by integrating the scaled states
+    ``x̃_i = x_i / s_i``, ``s_i = atol_i / atol_q``, with the scalar tolerance ``atol_q``: SUNDIALS's weighted
+    error norm is then exactly the per-component one, for every method and for the forward and adjoint
+    sensitivities (CasADi's ``abstolv`` covers the states only, not their sensitivities).  ``max_step`` bounds the step
     as a fraction of a knot interval (None: unbounded); ``max_num_steps`` bounds the steps per interval.
     """
 
@@ -144,9 +146,6 @@ class IntegratorOptions:
             object.__setattr__(self, "rtol", _positive("rtol", self.rtol))
         if self.atol is not None:
             object.__setattr__(self, "atol", _atol(self.atol))
-        if isinstance(self.atol, tuple) and self.method != "idas":
-            raise ValueError(f"atol = {self.atol!r} (per component) is not allowed with method = {self.method!r}: "
-                             f"SUNDIALS's per-component tolerance is used with 'idas' only (give one number)")
         if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, (int, np.integer)) \
                 or self.max_num_steps < 1:
             raise ValueError(f"max_num_steps = {self.max_num_steps!r} is not allowed: must be an integer >= 1")
@@ -164,20 +163,16 @@ class IntegratorOptions:
     def tolerances(self) -> tuple:
         """``(rtol, atol)`` in force: the explicit values where given, else the :data:`ACCURACY` preset's."""
         rtol, atol = ACCURACY[self.accuracy]
-        if self.atol is not None:
-            atol = self.atol
-        elif isinstance(atol, tuple) and self.method != "idas":
-            atol = min(atol)  # CVODES has no per-component tolerance in CasADi: the tightest component
-        return (rtol if self.rtol is None else self.rtol), atol
+        return (rtol if self.rtol is None else self.rtol), (atol if self.atol is None else self.atol)
 
-    def abstol_vector(self, nq: int, n_pow: int) -> list | None:
-        """SUNDIALS's ``abstolv`` for the states ``[q; v]`` (and ``n_pow`` power integrals), or None when
+    def abstol_vector(self, nq: int, n_pow: int) -> np.ndarray | None:
+        """The absolute tolerance of every state ``[q; v]`` (and ``n_pow`` power integrals), or None when
         ``atol`` is one number."""
         atol = self.tolerances[1]
         if isinstance(atol, float):
             return None
         a_q, a_v, a_e = atol
-        return [a_q] * nq + [a_v] * nq + [a_e] * n_pow
+        return np.r_[np.full(nq, a_q), np.full(nq, a_v), np.full(n_pow, a_e)]
 
     def casadi_options(self) -> tuple[str, dict]:
         """(plugin, options) for ``casadi.integrator``."""
@@ -268,16 +263,21 @@ class IntervalIntegrator:
         P = S.sym("P", n_p + 2 * nu + 1)
         tau = S.sym("tau")
         pv, ua, ub, h = P[:n_p], P[n_p:n_p + nu], P[n_p + nu:n_p + 2 * nu], P[-1]
-        xdot, pw = fn(xa[:nx], ua + (ub - ua) * tau, pv)
+        atolv = options.abstol_vector(model.nq, self.n_pow if options.power_states else 0)
+        # per-component tolerance by scaling (see IntegratorOptions): IDAS integrates x̃ = x / s
+        self.scale = None if atolv is None else atolv / atolv[0]
+        xs = xa if self.scale is None else xa * ca.DM(self.scale)
+        xdot, pw = fn(xs[:nx], ua + (ub - ua) * tau, pv)
         dae = {"x": xa, "p": P, "t": tau}
         if options.power_states:
             dae["ode"] = h * ca.vertcat(xdot, pw)
         else:
             dae["ode"], dae["quad"] = h * xdot, h * pw
+        if self.scale is not None:
+            dae["ode"] = dae["ode"] / ca.DM(self.scale)
         plugin, opts = options.casadi_options()
-        atolv = options.abstol_vector(model.nq, self.n_pow if options.power_states else 0)
         if atolv is not None:
-            opts["abstolv"] = atolv
+            opts["abstol"] = float(atolv[0])
         n = len(taus)
         self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae, 0.0, list(taus), opts)
         self._last = threading.local()  # statistics of this thread's last numeric call
@@ -285,11 +285,15 @@ class IntervalIntegrator:
     def symbolic(self, x, e, p, ua, ub, h):
         """MX ``(X, E)`` at the τ-grid: states (nx × N) and power quadratures (n_pow × N, continuing from e)."""
         par = ca.vertcat(p, ua, ub, h)
+        s = None if self.scale is None else ca.DM(self.scale)
         if self.options.power_states:
-            r = self.function(x0=ca.vertcat(x, e), p=par)
-            return r["xf"][:self.nx, :], r["xf"][self.nx:, :]
-        r = self.function(x0=x, p=par)
-        return r["xf"], ca.repmat(e, 1, len(self.taus)) + r["qf"]
+            xe = ca.vertcat(x, e)
+            xf = self.function(x0=xe if s is None else xe / s, p=par)["xf"]
+            xf = xf if s is None else xf * ca.repmat(s, 1, len(self.taus))
+            return xf[:self.nx, :], xf[self.nx:, :]
+        r = self.function(x0=x if s is None else x / s, p=par)
+        xf = r["xf"] if s is None else r["xf"] * ca.repmat(s, 1, len(self.taus))
+        return xf, ca.repmat(e, 1, len(self.taus)) + r["qf"]
 
     def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
         """Numeric ``(X, E)``: (N × nx) states and (N × n_pow) quadratures at the τ-grid; the SUNDIALS
@@ -298,12 +302,13 @@ class IntervalIntegrator:
         par = np.r_[np.asarray(p, float).ravel(), np.asarray(ua, float).ravel(), np.asarray(ub, float).ravel(), h]
         x = np.asarray(x, float).ravel()
         e = np.asarray(e, float).ravel()
+        s = np.ones(1) if self.scale is None else self.scale
         if self.options.power_states:
-            XE = self.function(x0=np.r_[x, e], p=par)["xf"].full().T
+            XE = self.function(x0=np.r_[x, e] / s, p=par)["xf"].full().T * s[None, :]
             X, E = XE[:, :self.nx], XE[:, self.nx:]
         else:
-            r = self.function(x0=x, p=par)
-            X, E = r["xf"].full().T, e[None, :] + r["qf"].full().T
+            r = self.function(x0=x / s, p=par)
+            X, E = r["xf"].full().T * s[None, :], e[None, :] + r["qf"].full().T
         self._last.stats = dict(self.function.stats())
         return X, E
 
