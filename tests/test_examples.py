@@ -20,5 +20,7 @@ def test_quickstart(capsys):
     assert out["status"] == "converged"
     assert out["h_estimate_m"] == pytest.approx(1.7, abs=0.1)
     assert out["com_rise_m"] > 0.005  # the released legs push the body up
-    assert out["power_balance_relative"] < 1e-5
+    # the default accuracy preset integrates the power balance to atol 1e-5 J (≈ 2e-5 of the energy scale
+    # of a jump, docs/performance.md); the former rtol-1e-6/atol-1e-9 default gave ~1e-6
+    assert out["power_balance_relative"] < 5e-5
     assert "form finding: converged" in capsys.readouterr().out

@@ -47,6 +47,7 @@ def plot_result(res, metrics, path) -> None:
 def run(args) -> int:
     from ..model import build_model
     from ..scenarios import SCENARIOS, check_torque
+    from ..sim import IntegratorOptions
     from ..topology import icosahedron
 
     if args.rtol is not None and not (0 < args.rtol < 1):
@@ -66,10 +67,11 @@ def run(args) -> int:
         kw["torque"] = torque
     res, m = fn(model, pv, **kw)
     m["wall_time_s"] = time.perf_counter() - t0
-    m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": args.accuracy, "rtol": res.stats.get("rtol"),
+    rtol = IntegratorOptions(accuracy=args.accuracy, rtol=args.rtol).tolerances[0]
+    m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": args.accuracy, "rtol": rtol,
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
     print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, accuracy {args.accuracy}, "
-          f"rtol {res.stats.get('rtol'):g})")
+          f"rtol {rtol:g})")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":
         print(f"  final kinetic energy {m['final_kinetic_energy_J']:.3g} J, contact nodes "

@@ -16,12 +16,12 @@ from ..control.actuation import PiecewiseLinear, TorqueParameterisation, piecewi
 from ._cache import cache_info, clear_cache  # noqa: F401
 from .events import EVENTS, GUARDS, Event, guard, guard_functions  # noqa: F401
 from .integrate import IntegrationError, Trajectory, energy_check, integrate  # noqa: F401
-from .integrators import (IntegratorOptions, IntervalIntegrator, integrator, interval_integrator,  # noqa: F401
-                          model_functions_for, output_fractions)
-from .simulate import (EVENT_KINDS, PowerBalanceWarning, SimulationError, SimulationResult,  # noqa: F401
-                       simulate)
+from .integrators import (ACCURACY, IntegratorOptions, IntervalIntegrator, integrator,  # noqa: F401
+                          interval_integrator, model_functions_for, output_fractions)
+from .simulate import (EVENT_KINDS, EVENT_LOCATIONS, PowerBalanceWarning, SimulationError,  # noqa: F401
+                       SimulationResult, simulate)
 
-__all__ = ["simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "EVENT_KINDS",
+__all__ = ["simulate", "EVENT_LOCATIONS", "ACCURACY", "SimulationResult", "SimulationError", "PowerBalanceWarning", "EVENT_KINDS",
            "PiecewiseLinear", "piecewise_constant", "TorqueParameterisation", "model_functions_for", "integrate",
            "energy_check", "IntegrationError", "Trajectory", "integrator", "IntegratorOptions",
            "IntervalIntegrator", "interval_integrator", "output_fractions", "EVENTS", "GUARDS", "Event", "guard",

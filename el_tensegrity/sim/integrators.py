@@ -249,25 +249,33 @@ class IntervalIntegrator:
     statistics (what :func:`~el_tensegrity.sim.simulate` does).
     """
 
-    def __init__(self, model, taus: Sequence[float], options: IntegratorOptions, progress: bool = True):
+    def __init__(self, model, taus: Sequence[float], options: IntegratorOptions, progress: bool = True,
+                 knots: Sequence[float] | None = None):
         taus = tuple(float(t) for t in taus)
         if not taus or taus[-1] != 1.0 or any(b <= a for a, b in zip((0.0,) + taus[:-1], taus)):
             raise ValueError(f"interval output grid {taus} must increase strictly in (0, 1] and end at 1")
         self.taus, self.options = taus, options
+        self.knots = None if knots is None else tuple(float(k) for k in knots)
         self.nx, self.nu, self.n_p = model.nx, model.nu, model.layout.size
         self.n_pow = len(DISSIPATION_TERMS) + model.nu
         fn = model_functions_for(model, options.mode, progress=progress, jacobian=options.jacobian)["ode_power"]
         S = ca.SX if options.mode == "interpreted" else ca.MX  # an SX DAE inlines the interpreted model
         nx, nu, n_p = self.nx, self.nu, self.n_p
         xa = S.sym("x", nx + self.n_pow) if options.power_states else S.sym("x", nx)
-        P = S.sym("P", n_p + 2 * nu + 1)
+        n_u = 2 if self.knots is None else len(self.knots)
+        P = S.sym("P", n_p + n_u * nu + 1)
         tau = S.sym("tau")
-        pv, ua, ub, h = P[:n_p], P[n_p:n_p + nu], P[n_p + nu:n_p + 2 * nu], P[-1]
+        pv, h = P[:n_p], P[-1]
+        Uk = ca.reshape(P[n_p:n_p + n_u * nu], nu, n_u)
+        if self.knots is None:  # linear inside the interval
+            u = Uk[:, 0] + (Uk[:, 1] - Uk[:, 0]) * tau
+        else:  # piecewise linear over the knots (fractions of the interval): hat functions of τ
+            u = ca.mtimes(Uk, _hats(self.knots, tau))
         atolv = options.abstol_vector(model.nq, self.n_pow if options.power_states else 0)
         # per-component tolerance by scaling (see IntegratorOptions): IDAS integrates x̃ = x / s
         self.scale = None if atolv is None else atolv / atolv[0]
         xs = xa if self.scale is None else xa * ca.DM(self.scale)
-        xdot, pw = fn(xs[:nx], ua + (ub - ua) * tau, pv)
+        xdot, pw = fn(xs[:nx], u, pv)
         dae = {"x": xa, "p": P, "t": tau}
         if options.power_states:
             dae["ode"] = h * ca.vertcat(xdot, pw)
@@ -283,8 +291,9 @@ class IntervalIntegrator:
         self._last = threading.local()  # statistics of this thread's last numeric call
 
     def symbolic(self, x, e, p, ua, ub, h):
-        """MX ``(X, E)`` at the τ-grid: states (nx × N) and power quadratures (n_pow × N, continuing from e)."""
-        par = ca.vertcat(p, ua, ub, h)
+        """MX ``(X, E)`` at the τ-grid: states (nx × N) and power quadratures (n_pow × N, continuing from e).
+        The torque: ``ua`` → ``ub`` linear, or (with ``knots``) ``ua`` the nu × K knot values (``ub`` None)."""
+        par = ca.vertcat(p, ca.vec(ua), h) if ub is None else ca.vertcat(p, ua, ub, h)
         s = None if self.scale is None else ca.DM(self.scale)
         if self.options.power_states:
             xe = ca.vertcat(x, e)
@@ -299,7 +308,8 @@ class IntervalIntegrator:
         """Numeric ``(X, E)``: (N × nx) states and (N × n_pow) quadratures at the τ-grid; the SUNDIALS
         statistics in :attr:`stats`.  A failed integration raises ``RuntimeError`` (CasADi's message)."""
         self._last.stats = {}
-        par = np.r_[np.asarray(p, float).ravel(), np.asarray(ua, float).ravel(), np.asarray(ub, float).ravel(), h]
+        par = np.r_[np.asarray(p, float).ravel(), np.asarray(ua, float).ravel(order="F"),
+                    np.asarray(ub if ub is not None else [], float).ravel(), h]
         x = np.asarray(x, float).ravel()
         e = np.asarray(e, float).ravel()
         s = np.ones(1) if self.scale is None else self.scale
@@ -323,12 +333,27 @@ class IntervalIntegrator:
         return int(self.stats.get("nsteps", 0) or 0)
 
 
+def _hats(knots, tau):
+    """The piecewise-linear hat functions of ``knots`` (0 = s_0 < … < s_{K-1} = 1) at ``tau`` (K × 1):
+    ``u(τ) = Σ_k U_k hat_k(τ)`` interpolates linearly between the knot values."""
+    K = len(knots)
+    out = []
+    for k in range(K):
+        rise = 1 if k == 0 else (tau - knots[k - 1]) / (knots[k] - knots[k - 1])
+        fall = 1 if k == K - 1 else (knots[k + 1] - tau) / (knots[k + 1] - knots[k])
+        out.append(ca.fmax(ca.fmin(rise, fall), 0))
+    return ca.vertcat(*out)
+
+
 def interval_integrator(model, taus: Sequence[float] = (1.0,), options: IntegratorOptions | None = None,
-                        *, progress: bool = True, **option_kw) -> IntervalIntegrator:
-    """The cached :class:`IntervalIntegrator` of ``model`` for the τ-grid ``taus`` and ``options``."""
+                        *, progress: bool = True, knots=None, **option_kw) -> IntervalIntegrator:
+    """The cached :class:`IntervalIntegrator` of ``model`` for the τ-grid ``taus`` and ``options``
+    (``knots``: the torque piecewise linear over these fractions of the interval instead of linear)."""
     opt = _options(options, option_kw)
     taus = tuple(float(t) for t in taus)
-    return cached(model, ("interval", taus, opt), lambda: IntervalIntegrator(model, taus, opt, progress))
+    knots = None if knots is None else tuple(float(k) for k in knots)
+    return cached(model, ("interval", taus, opt, knots),
+                  lambda: IntervalIntegrator(model, taus, opt, progress, knots))
 
 
 # ---------------------------------------------------------------------------------------------- the factory
@@ -376,7 +401,7 @@ def output_fractions(parameterisation: TorqueParameterisation, grid=None) -> np.
 
 def integrator(model, parameterisation: TorqueParameterisation | None = None, grid=None,
                options: IntegratorOptions | None = None, *, name: str | None = None, progress: bool = True,
-               **option_kw) -> ca.Function:
+               restart_at_knots: bool | None = None, **option_kw) -> ca.Function:
     """A named CasADi Function ``F(x0, u, p, T) → (x, xf, dissipated, motor_work)`` (see the module doc).
 
     Parameters
@@ -390,6 +415,12 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
         ``linear_solver=``, ``max_num_steps=``, ``max_step=``, ``method=``, ``power_states=``) override it.
     name : the Function's name (default ``integrate_<kind><K>``).
     progress : show the compiler's progress if the model library has to be built first.
+    restart_at_knots : integrate each knot interval separately (one IDAS run each, restarted at the knot:
+        what a zero-order hold needs, its torque jumps there), or — ``False``, the default of a piecewise
+        linear profile — the whole duration in one run with the torque interpolated between the knots
+        inside the ODE (hat functions of τ: continuous; IDAS steps over the kinks of u̇ under its error
+        control).  One run saves the restarts (order 1, a tiny first step, a Newton-matrix setup per step
+        while the step grows), which dominate short pieces and their sensitivities.
 
     The Function is cached per (model, parameterisation, grid, options, name): calling this again is free.
     """
@@ -401,6 +432,14 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
     nm = name or f"integrate_{par.kind}{par.n_knots}"
     if not nm.isidentifier():
         raise ValueError(f"name = {nm!r} is not allowed: must be a valid identifier (CasADi Function name)")
+    if restart_at_knots is None:
+        restart_at_knots = par.kind != "linear"
+    if not isinstance(restart_at_knots, bool):
+        raise ValueError(f"restart_at_knots = {restart_at_knots!r} is not allowed: True, False or None")
+    if not restart_at_knots and par.kind == "zoh":
+        raise ValueError("restart_at_knots = False is not allowed with a zero-order hold: its torque jumps at "
+                         "the knots, where the integration must restart")
+    single = not restart_at_knots and par.kind == "linear"
 
     def build():
         nx, nu, n_p = model.nx, model.nu, model.layout.size
@@ -411,6 +450,12 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
         T = ca.MX.sym("T")
         x, e = x0, ca.MX.zeros(n_d + nu)
         xs, es = [], []
+        if single:
+            fr = output_fractions(par, g)
+            I = interval_integrator(model, tuple(fr), opt, progress=progress, knots=par.knots)
+            X, E = I.symbolic(x, e, p, U, None, T)
+            return ca.Function(nm, [x0, U, p, T], [X, X[:, -1], E[:n_d, :], E[n_d:, :]],
+                               ["x0", "u", "p", "T"], ["x", "xf", "dissipated", "motor_work"])
         for sa, sb, ka, kb, taus, rep, _ in _interval_grids(par, g):
             I = interval_integrator(model, taus, opt, progress=progress)
             X, E = I.symbolic(x, e, p, U[:, ka], U[:, kb], (sb - sa) * T)
@@ -423,4 +468,4 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
         return ca.Function(nm, [x0, U, p, T], [Xo, x, Eo[:n_d, :], Eo[n_d:, :]],
                            ["x0", "u", "p", "T"], ["x", "xf", "dissipated", "motor_work"])
 
-    return cached(model, ("integrator", par, g, opt, nm), build)
+    return cached(model, ("integrator", par, g, opt, nm, single), build)
