@@ -197,30 +197,42 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
 
     Parameters
     ----------
-    params : a :class:`~el_tensegrity.params.Params` or the runtime parameter vector.
-    x0 : initial state ``[q; v]`` (projected onto the rigid-member constraints unless ``project=False``).
-    actuation : None (no torque), ``nu`` constant torques, a :class:`PiecewiseLinear` (or a ``(t, U)``
+    params
+        a :class:`~el_tensegrity.params.Params` or the runtime parameter vector.
+    x0
+        initial state ``[q; v]`` (projected onto the rigid-member constraints unless ``project=False``).
+    actuation
+        None (no torque), ``nu`` constant torques, a :class:`PiecewiseLinear` (or a ``(t, U)``
         table; :func:`piecewise_constant` for zero-order-hold samples) or a controller ``f(t, q, v) -> u``
         evaluated every ``control_dt`` s and held in between.
-    mode : ``"compiled"`` (generated C, cached) or ``"interpreted"`` (CasADi SX virtual machine).
-    accuracy : tolerance preset (:data:`~el_tensegrity.sim.integrators.ACCURACY`): ``"default"`` (rtol 1e-5,
+    mode
+        ``"compiled"`` (generated C, cached) or ``"interpreted"`` (CasADi SX virtual machine).
+    accuracy
+        tolerance preset (:data:`~el_tensegrity.sim.integrators.ACCURACY`): ``"default"`` (rtol 1e-5,
         atol 1e-7 m / 1e-5 m/s / 1e-5 J; the standard jump's apex within 1e-4 of the reference),
         ``"reference"`` (rtol 1e-9, atol 1e-12) or ``"legacy"`` (rtol 1e-6, atol 1e-9: the former default).
-    rtol, atol : IDAS tolerances overriding the preset's; ``atol`` one number or (positions m, velocities m/s,
-        power integrals J).  ``dt_out`` is the dense-output spacing (s).
-    stop_at : stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
+    rtol, atol
+        IDAS tolerances overriding the preset's; ``atol`` one number or (positions m, velocities m/s,
+        power integrals J); ``dt_out`` the dense-output spacing (s).
+    stop_at
+        stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
         ``stop_delay`` s after it.
-    event_location : how an event is located inside the output interval where its guard changes sign:
-        ``"hermite"`` (default) — on the cubic Hermite interpolant of the state between the two outputs
-        (their states and derivatives ``ẋ = F(x, u, p)``): no extra integration; ``"reintegrate"`` — the
-        interval integrated again from its left state on a 64-point sub-grid (the former method; its
-        event state is within ``g h²/8`` of the integrator's, h = dt_out/64).
-    power_tol : relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
-    max_num_steps : IDAS steps allowed per chunk; ``max_step`` the largest step (s), None = unbounded.
-    linear_solver, power_states, jacobian : see :class:`~el_tensegrity.sim.integrators.IntegratorOptions`
-        (``jacobian="symbolic"``: the Newton matrix from CasADi's AD of the whole right-hand side, the former
-        library; ``"structured"`` is exact too, 4–10× cheaper, and compiles in seconds).
-    progress : print the simulated time to stderr after every chunk.
+    event_location
+        how an event is located inside the output interval where its guard changes sign: ``"hermite"``
+        (default) — on the cubic Hermite interpolant of the state between the two outputs (their states
+        and derivatives ``ẋ = F(x, u, p)``): no extra integration; ``"reintegrate"`` — the interval
+        integrated again from its left state on a 64-point sub-grid (the former method; its event state
+        is within ``g h²/8`` of the integrator's, h = dt_out/64).
+    power_tol
+        relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
+    max_num_steps
+        IDAS steps allowed per chunk; ``max_step`` the largest step (s), None = unbounded.
+    linear_solver, power_states, jacobian
+        see :class:`~el_tensegrity.sim.integrators.IntegratorOptions` (``jacobian="symbolic"``: the Newton
+        matrix from CasADi's AD of the whole right-hand side, the former library; ``"structured"`` is exact
+        too, 4–10× cheaper, and compiles in seconds).
+    progress
+        print the simulated time to stderr after every chunk.
     """
     t_wall0 = time.perf_counter()
     t0, tf = (float(v) for v in t_span)
