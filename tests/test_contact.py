@@ -99,15 +99,17 @@ def test_drop_from_height_meets_ground_at_sqrt_2gh(optimal):
     m, pv = _bar_model(optimal)
     q0 = np.array([0.0, 0, h, 0.3, 0, h])
     g = optimal.gravity_m_s2
-    # located by re-integrating the bracketing output interval, and on the Hermite interpolant between the
-    # 1 ms outputs (the right one already decelerated by the contact: O(h² Δa) early, measured 13 µs)
-    for loc, t_tol in (("reintegrate", 1e-4 * np.sqrt(2 * h / g)), ("hermite", 2e-5)):
+    # located by re-integrating the bracketing output interval (also the default "auto" for a contact
+    # event), and on the Hermite interpolant between the 1 ms outputs (the right one already decelerated by
+    # the contact: O(h² Δa) early, measured 13 µs, and its speed O(h Δa) off)
+    for loc, t_tol in (("reintegrate", 1e-4 * np.sqrt(2 * h / g)), ("auto", 1e-4 * np.sqrt(2 * h / g)),
+                       ("hermite", 2e-5)):
         r = simulate(m, pv, np.r_[q0, np.zeros(6)], None, (0.0, 0.12), mode="interpreted", rtol=1e-9,
                      atol=1e-12, dt_out=1e-3, event_location=loc)
         td = r.event("touch-down")
         assert td is not None
         assert abs(td["t"] - np.sqrt(2 * h / g)) < t_tol, loc
-        if loc == "reintegrate":
+        if loc != "hermite":
             assert -td["com_vz"] == pytest.approx(np.sqrt(2 * g * h), rel=1e-4)
         assert r.events[0]["kind"] == "touch-down"  # starts in flight: the first event is the touch-down
         assert r.power_balance_relative < 1e-6

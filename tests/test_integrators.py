@@ -120,12 +120,16 @@ def test_zero_order_hold_and_constant_match_the_linear_equivalents(leg, optimal)
     pv, x0 = _leg_start(m, optimal)
     kw = dict(mode="interpreted", rtol=1e-10, atol=1e-12)
     zoh = integrator(m, TorqueParameterisation.zoh([0.0, 0.5]), **kw)
-    lin = integrator(m, TorqueParameterisation.linear([0.0, 0.5, 1.0]), **kw)
+    lin = integrator(m, TorqueParameterisation.linear([0.0, 0.5, 1.0]), restart_at_knots=True, **kw)
+    one = integrator(m, TorqueParameterisation.linear([0.0, 0.5, 1.0]), **kw)  # one IDAS run (the default)
     con = integrator(m, None, **kw)
     xz = zoh(x0=x0, u=np.array([[2.0, 2.0]]), p=pv, T=0.03)["xf"].full()
     xl = lin(x0=x0, u=np.array([[2.0, 2.0, 2.0]]), p=pv, T=0.03)["xf"].full()
+    xo = one(x0=x0, u=np.array([[2.0, 2.0, 2.0]]), p=pv, T=0.03)["xf"].full()
     xc = con(x0=x0, u=2.0, p=pv, T=0.03)["xf"].full()
     assert np.array_equal(xz, xl)  # the same two interval calls with the same torques
+    # the linear profile in one run (torque interpolated inside the ODE) is the constant's single run
+    assert np.max(np.abs(xo - xc)) < 1e-9
     # one interval instead of two: another step sequence, so they differ by the global error (the contact
     # and the regularised friction make it ~1e3 × rtol here)
     assert np.max(np.abs(xz - xc)) < 1e-7

@@ -113,11 +113,13 @@ def test_stop_at_touch_down(optimal):
     assert [e["kind"] for e in r.events] == ["touch-down"]
     # the final state is integrated to the stop time, not interpolated: the balance holds there too
     assert r.power_balance_relative < 1e-6
-    # the default location, on the cubic Hermite between the 1 ms outputs, is within O(h² Δa) of it: the
-    # right output already feels the contact deceleration (measured 15 µs early)
-    h = simulate(m, pv, x0, None, (0.0, 1.0), **kw)
+    # on the cubic Hermite between the 1 ms outputs the touch-down is within O(h² Δa) of it: the right output
+    # already feels the contact deceleration (measured 15 µs early); the default re-integrates contact events
+    h = simulate(m, pv, x0, None, (0.0, 1.0), event_location="hermite", **kw)
     assert [e["kind"] for e in h.events] == ["touch-down"]
     assert abs(h.t[-1] - t_fall) < 50e-6
+    d = simulate(m, pv, x0, None, (0.0, 1.0), **kw)
+    assert d.t[-1] == pytest.approx(r.t[-1], abs=1e-9)
 
 
 # ---------------------------------------------------------------------------------------------- the robot
@@ -244,7 +246,7 @@ def test_body_launched_in_the_air_reports_its_apex_and_landing(optimal):
     z0, vz, g = 0.02, 0.5, optimal.gravity_m_s2
     x0 = np.r_[0.0, 0, z0, 0.3, 0, z0, 0, 0, vz, 0, 0, vz]
     t_td = (vz + np.sqrt(vz ** 2 + 2 * g * z0)) / g
-    for loc, td_tol in (("hermite", 2e-5), ("reintegrate", 1e-6)):
+    for loc, td_tol in (("hermite", 2e-5), ("auto", 1e-6), ("reintegrate", 1e-6)):
         r = simulate(m, pv, x0, None, (0.0, 0.3), mode="interpreted", rtol=1e-10, atol=1e-12, stop_at="touch-down",
                      event_location=loc)
         assert [e["kind"] for e in r.events] == ["apex", "touch-down"]

@@ -91,13 +91,6 @@ def _dense_col(v: ca.MX) -> ca.MX:
     return ca.densify(v)
 
 
-def _cse_sx(g: ca.Function) -> ca.Function:
-    """``g`` with its common subexpressions merged (an SX Function; the same values)."""
-    ins = g.sx_in()
-    outs = g.call(ins)
-    return ca.Function(g.name(), ins, ca.cse(outs), g.name_in(), g.name_out())
-
-
 # ---------------------------------------------------------------------------------------------- the functions
 class Structured:
     """The structured derivative Functions of ``model.functions[name]`` (``"ode_power"`` or ``"ode"``; module
@@ -132,15 +125,6 @@ class Structured:
         for B in st.blocks:
             idx = np.array([[3 * n + c for n in nodes for c in range(3)] for nodes in B.nodes], int)
             self.blocks.append((B, idx, _gather(self.x, idx), _gather(self.x, idx + nq), _gather(self.p, B.params)))
-        # every node's mass block: (block kind k, block b, position j of the node in the block)
-        self.home = {}
-        for k, B in enumerate(st.blocks):
-            for b, nodes in enumerate(B.nodes):
-                for j, n in enumerate(nodes):
-                    self.home[int(n)] = (k, b, j)
-        if len(self.home) != model.n_nodes:
-            raise ValueError("structured derivatives need every node in a mass block")
-        self.R = max(3 * B.nodes.shape[1] for B in st.blocks)  # rows of the largest block
 
     # ------------------------------------------------------------------ shared stages
     def _kinds(self, contact: bool):
@@ -256,150 +240,24 @@ class Structured:
             E_sc.add(Eb, [idx[b][r] for b in range(B.n) for r, _ in nz], [zc[b][c] for b in range(B.n) for _, c in nz])
         return E_sc.build()
 
-    def _A_blocks(self) -> list:
-        """Per block kind: ``A = ∂a/∂f`` of its blocks side by side (3|b| × 3|b|·n; independent of f, a being
-        affine in it)."""
-        out = []
-        for B, idx, Qb, Vb, Pb in self.blocks:
-            qb, vb, fb, pb = B.fn.sx_in()
-            a = B.fn(qb, vb, fb, pb)
-            Af = ca.Function(f"{B.fn.name()}_A", [qb, pb], [ca.densify(ca.jacobian(a, fb))])
-            out.append(self._map(Af, B.n, Qb, Pb))
-        return out
-
-    def _A_local(self, K, A_blocks) -> ca.MX:
-        """For every element of ``K``: the columns of its nodes' ``A`` (R × 3 per support node, rows padded
-        with zeros for smaller blocks), side by side (R × 3 n_sup n) for the mapped call."""
-        R = self.R
-        sizes = [3 * B.nodes.shape[1] for B in self.st.blocks]
-        offsets = np.cumsum([0] + [s * s * B.n for s, B in zip(sizes, self.st.blocks)])
-        zero = int(offsets[-1])
-        src = ca.vertcat(*[ca.vec(Ab) for Ab in A_blocks], ca.MX(1, 1))
-        idx = np.full((K.n, K.nodes.shape[1] * 3 * R), zero, int)
-        for e, nodes in enumerate(K.nodes):
-            for a, n in enumerate(nodes):
-                k, b, j = self.home[int(n)]
-                m = sizes[k]
-                for c in range(3):  # column 3j + c of block b's A (m × m, column-major, blocks side by side)
-                    col = b * m + 3 * j + c
-                    for r in range(m):
-                        idx[e, (3 * a + c) * R + r] = offsets[k] + col * m + r
-        return ca.reshape(_gather(ca.densify(src), idx), R, 3 * K.nodes.shape[1] * K.n)
-
-    def _rows_of(self, n: int) -> list:
-        """The ``a`` rows (in ẋ) of node ``n``'s block, padded to R with -1."""
-        k, b, _ = self.home[int(n)]
-        idx = self.blocks[k][1][b]
-        return [self.nq + int(i) for i in idx] + [-1] * (self.R - len(idx))
-
-    def _element_products(self, kinds, g: str, A_blocks, rows: list, cols: list, src: list, f_sc, P_rows: list,
-                          P_cols: list, P_src: list) -> None:
-        """Append every element's ``A_b ∂f_e,b/∂z`` (and ``∂P_e/∂z``) entries to the target lists, and its
-        force to ``f_sc`` (``f_sc`` None: forces not needed)."""
-        R = self.R
-        for K, X, U, P, qc, colsx in kinds:
-            xl, ul, pl = K.fn.sx_in()
-            Al = ca.SX.sym("A", R, 3 * K.nodes.shape[1])
-            fe, Pe = K.fn(xl, ul, pl)
-            z = {"x": xl, "u": ul, "p": pl}[g]
-            Jf = ca.jacobian(fe, z)  # 3 n_sup × n_z_loc, structurally sparse
-            prod = ca.vertcat(*[ca.mtimes(Al[:, 3 * a:3 * a + 3], Jf[3 * a:3 * a + 3, :])
-                                for a in range(K.nodes.shape[1])])  # R n_sup × n_z_loc
-            JP = ca.jacobian(Pe, z)
-            G = ca.Function(f"{K.fn.name()}_d{g}", [xl, ul, pl, Al], [fe, prod, JP])
-            G = _cse_sx(G)
-            if K.contact is not None:
-                G = self._switch_each(K, G)
-            fl, Jp, JPl = self._map(G, K.n, X, U, P, self._A_local(K, A_blocks))
-            if f_sc is not None:
-                f_sc.add(fl, qc.ravel())
-            zc = {"x": colsx, "u": K.torques, "p": K.params}[g]
-            # the product's entry (a·R + r, c): row r of the block of support node a, local column c
-            nzp = _nz_positions(G.sparsity_out(1))
-            for e, nodes in enumerate(K.nodes):
-                rr = [r for n in nodes for r in self._rows_of(n)]
-                for r, c in nzp:
-                    rows.append(rr[r])
-                    cols.append(int(zc[e][c]))
-            if Jp.nnz():
-                src.append(ca.reshape(Jp.nz[:], Jp.nnz(), 1))
-            spP = G.sparsity_out(2)
-            for e in range(K.n):
-                for r, c in _nz_positions(spP):
-                    P_rows.append(int(K.power_rows[e][r]))
-                    P_cols.append(int(zc[e][c]))
-            if JPl.nnz():
-                P_src.append(ca.reshape(JPl.nz[:], JPl.nnz(), 1))
-
-    def _scatter_to(self, sp: ca.Sparsity, rows, cols, src: list) -> ca.MX:
-        """Σ of the sources into the nonzeros of ``sp`` (entries with row -1 are padding, dropped; every
-        other entry must be inside ``sp``)."""
-        lookup = {rc: k for k, rc in enumerate(_nz_positions(sp))}
-        keep = [k for k, r in enumerate(rows) if r >= 0]
-        missing = [(rows[k], cols[k]) for k in keep if (rows[k], cols[k]) not in lookup]
-        if missing:
-            raise ValueError(f"structured Jacobian entries outside the reference sparsity: {missing[:5]}")
-        if not src:
-            return ca.MX(sp, 0)
-        n_src = len(rows)
-        S = ca.DM(ca.Sparsity.triplet(sp.nnz(), n_src, [lookup[(rows[k], cols[k])] for k in keep], keep), 1.0)
-        self._cost += len(keep)
-        return ca.MX(sp, ca.mtimes(S, ca.vertcat(*src)))
-
     def jacobian_group(self, g: str, J_ref: ca.Function) -> ca.Function:
-        """``(x, u, p) → (jac_xdot_z[, jac_power_z])`` for ``z = g``, with ``J_ref``'s sparsities: the
-        elements' ``A_b ∂f/∂z`` products and ``∂P/∂z``, the blocks' own derivatives ``E_z`` at the actual
-        force, and (x) the identity of ``∂q̇/∂v``, scattered into the sparsity in one product."""
+        """``(x, u, p) → (jac_xdot_z[, jac_power_z])`` for ``z = g``, with ``J_ref``'s sparsities."""
         nq = self.nq
-        names = J_ref.name_out()
-        sp_x = J_ref.sparsity_out(names.index(f"jac_xdot_{g}"))
-        sp_P = J_ref.sparsity_out(names.index(f"jac_power_{g}")) if self.power else None
-        A_blocks = self._A_blocks()
-        rows, cols, src, P_rows, P_cols, P_src = [], [], [], [], [], []
-        f_sc = self._sc((nq, 1)) if g != "u" else None
-        self._element_products(self._kinds(False), g, A_blocks, rows, cols, src, f_sc, P_rows, P_cols, P_src)
-        if g == "x":  # q̇ = v
-            rows += list(range(nq))
-            cols += list(range(nq, 2 * nq))
-            src.append(ca.MX(ca.DM.ones(nq)))
-        Jx = self._scatter_to(sp_x, rows, cols, src)
-        JP = self._scatter_to(sp_P, P_rows, P_cols, P_src) if self.power else None
-        if g != "u":  # the contact elements and the blocks do not depend on u
-            f = f_sc.build(ca.Sparsity.dense(nq, 1))
+        n_z = {"x": self.nx, "u": self.nu, "p": self.n_p}[g]
+        A = self._A()
+        Ja, JP = self._element_D(self._kinds(False), g, n_z, A)
+        if g != "u":  # the contact elements do not depend on u; the blocks do not either
             if self._kinds(True):
-                def contact(*A_syms):
-                    r, c, sr, pr, pc, ps = [], [], [], [], [], []
-                    fc = self._sc((nq, 1))
-                    self._element_products(self._kinds(True), g, list(A_syms), r, c, sr, fc, pr, pc, ps)
-                    outs = [self._scatter_to(sp_x, r, c, sr), fc.build(ca.Sparsity.dense(nq, 1))]
-                    return outs + ([self._scatter_to(sp_P, pr, pc, ps)] if self.power else [])
-                got = self._conditional(f"{self.stem}_contact_d{g}", contact, A_blocks)
-                Jx, f = Jx + got[0], f + got[1]
-                if self.power:
-                    JP = JP + got[2]
-            Jx = Jx + self._block_E_to(g, f, sp_x)
-        outs = [Jx] + ([JP] if self.power else [])
+                Jc, JPc = self._conditional(f"{self.stem}_contact_d{g}",
+                                            lambda As: self._element_D(self._kinds(True), g, n_z, As), [A])
+                Ja, JP = Ja + Jc, JP + JPc
+            Ja = Ja + self._block_E(g, n_z, self._force())
+        top = ca.horzcat(ca.MX(nq, nq), ca.MX.eye(nq)) if g == "x" else ca.MX(nq, n_z)
+        names = J_ref.name_out()
         out_names = [f"jac_xdot_{g}"] + ([f"jac_power_{g}"] if self.power else [])
+        vals = [ca.vertcat(top, Ja), JP]
+        outs = [ca.project(v, J_ref.sparsity_out(names.index(n))) for n, v in zip(out_names, vals)]
         return self._finish(f"{self.stem}_j{g}", [self.x, self.u, self.p], outs, ["x", "u", "p"], out_names)
-
-    def _block_E_to(self, g: str, f: ca.MX, sp: ca.Sparsity) -> ca.MX:
-        """``E_z`` (the blocks' derivatives at the force ``f``: x — w.r.t. their q and v; p — their
-        parameters) scattered into ``sp`` (rows of ẋ)."""
-        nq = self.nq
-        rows, cols, src = [], [], []
-        for B, idx, Qb, Vb, Pb in self.blocks:
-            qb, vb, fb, pb = B.fn.sx_in()
-            a = B.fn(qb, vb, fb, pb)
-            z = ca.vertcat(qb, vb) if g == "x" else pb
-            Ez = _cse_sx(ca.Function(f"{B.fn.name()}_d{g}", [qb, vb, fb, pb], [ca.jacobian(a, z)]))
-            Eb = self._map(Ez, B.n, Qb, Vb, _gather(f, idx), Pb)
-            zc = np.hstack([idx, idx + nq]) if g == "x" else B.params
-            for b in range(B.n):
-                for r, c in _nz_positions(Ez.sparsity_out(0)):
-                    rows.append(nq + int(idx[b][r]))
-                    cols.append(int(zc[b][c]))
-            src.append(ca.reshape(Eb.nz[:], Eb.nnz(), 1))
-        return self._scatter_to(sp, rows, cols, src)
 
     # ------------------------------------------------------------------ directional derivatives
     def _seeded(self, kinds, seeds):

@@ -287,15 +287,7 @@ class IntervalIntegrator:
         if atolv is not None:
             opts["abstol"] = float(atolv[0])
         n = len(taus)
-        # the DAE as a Function whose derivatives propagate all directions at once: CasADi's default of 64
-        # directions per sweep would split the Newton matrix's ~84 colours into two sweeps, i.e. two calls
-        # of the compiled Jacobian per setup (measured: 1 474 calls for 737 setups)
-        empty = S(0, 1)
-        ins = {"t": tau, "x": xa, "z": empty, "p": P, "u": empty}
-        outs = {"ode": dae["ode"], "alg": empty, "quad": dae.get("quad", empty), "zero": empty}
-        dae_fn = ca.Function("dae", [ins[k] for k in ca.dyn_in()], [outs[k] for k in ca.dyn_out()], ca.dyn_in(),
-                             ca.dyn_out(), {"max_num_dir": max(64, 2 * int(xa.numel()))})
-        self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae_fn, 0.0, list(taus), opts)
+        self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae, 0.0, list(taus), opts)
         self._last = threading.local()  # statistics of this thread's last numeric call
 
     def symbolic(self, x, e, p, ua, ub, h):

@@ -49,7 +49,7 @@ from .integrators import IntegratorOptions, interval_integrator, model_functions
 from .observables import LazyExtras, evaluate_mapped, observables
 
 #: How :func:`simulate` locates an event inside an output interval.
-EVENT_LOCATIONS = ("hermite", "reintegrate")
+EVENT_LOCATIONS = ("auto", "hermite", "reintegrate")
 
 __all__ = ["EVENT_LOCATIONS", "simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "PiecewiseLinear",
            "piecewise_constant", "EVENT_KINDS", "model_functions_for"]
@@ -191,7 +191,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
              stop_delay: float = 0.0, max_chunk: float = 1.0, control_dt: float = 1e-3,
              power_tol: float = 1e-4, max_num_steps: int = 200000, max_step: float | None = None,
              project: bool = True, progress: bool = False, detect_events: bool = True,
-             event_location: str = "hermite", linear_solver: str = "csparse", power_states: bool = True,
+             event_location: str = "auto", linear_solver: str = "csparse", power_states: bool = True,
              jacobian: str = "structured") -> SimulationResult:
     """Simulate ``model`` from ``x0`` over ``t_span``.
 
@@ -218,11 +218,14 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         stop at the first event of this kind (``"take-off"``, ``"apex"``, ``"touch-down"``), or
         ``stop_delay`` s after it.
     event_location
-        how an event is located inside the output interval where its guard changes sign: ``"hermite"``
-        (default) — on the cubic Hermite interpolant of the state between the two outputs (their states
-        and derivatives ``ẋ = F(x, u, p)``): no extra integration; ``"reintegrate"`` — the interval
-        integrated again from its left state on a 64-point sub-grid (the former method; its event state
-        is within ``g h²/8`` of the integrator's, h = dt_out/64).
+        how an event is located inside the output interval where its guard changes sign: ``"hermite"`` —
+        on the cubic Hermite interpolant of the state between the two outputs (their states and
+        derivatives ``ẋ = F(x, u, p)``): no extra integration, exact for the COM in flight, but O(h Δa)
+        in the velocities across a contact switch (one end of the interval feels the contact force: a bar
+        dropped from 5 cm hits at a 6 % too high speed); ``"reintegrate"`` — the interval integrated again
+        from its left state on a 64-point sub-grid (the former method; its event state is within
+        ``g h²/8`` of the integrator's, h = dt_out/64); ``"auto"`` (default) — the apex (in flight) on the
+        Hermite interpolant, take-off and touch-down re-integrated.
     power_tol
         relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
     max_num_steps
@@ -309,8 +312,10 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         xs.extend(Xc)
         us.extend(uc)
         if detect_events:
-            refine = (_refiner(stepper, ua, ub, a, T) if event_location == "reintegrate"
-                      else _interpolator(model, pv, ua, ub, a, T))
+            rein = _refiner(stepper, ua, ub, a, T) if event_location != "hermite" else None
+            herm = _interpolator(model, pv, ua, ub, a, T) if event_location != "reintegrate" else None
+            refine = {k: (herm if event_location == "hermite" or (event_location == "auto" and k == "apex")
+                          else rein) for k in EVENT_KINDS}
             new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]), refine)
             events.extend(new)
             if stop_at and stop_time is None:
@@ -459,7 +464,7 @@ class _EventState:
         return out
 
     def _locate(self, kind, model, pv, seg, refine):
-        ts, Xs = refine(*seg)
+        ts, Xs = refine[kind](*seg)
         zmin, vz, zc = event_signals(model, pv, Xs)
         if kind == "touch-down":
             idx = np.where(zmin[1:] <= 0)[0]
