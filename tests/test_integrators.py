@@ -121,7 +121,7 @@ def test_zero_order_hold_and_constant_match_the_linear_equivalents(leg, optimal)
     kw = dict(mode="interpreted", rtol=1e-10, atol=1e-12)
     zoh = integrator(m, TorqueParameterisation.zoh([0.0, 0.5]), **kw)
     lin = integrator(m, TorqueParameterisation.linear([0.0, 0.5, 1.0]), restart_at_knots=True, **kw)
-    one = integrator(m, TorqueParameterisation.linear([0.0, 0.5, 1.0]), **kw)  # one IDAS run (the default)
+    one = integrator(m, TorqueParameterisation.linear([0.0, 0.5, 1.0]), restart_at_knots=False, **kw)  # one run
     con = integrator(m, None, **kw)
     xz = zoh(x0=x0, u=np.array([[2.0, 2.0]]), p=pv, T=0.03)["xf"].full()
     xl = lin(x0=x0, u=np.array([[2.0, 2.0, 2.0]]), p=pv, T=0.03)["xf"].full()

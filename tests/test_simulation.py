@@ -137,7 +137,11 @@ def test_standard_jump_event_order_and_power_balance(robot_ground, optimal):
     assert kinds[:3] == ["take-off", "apex", "touch-down"]
     assert res.event("take-off")["t"] > 1.5  # after release
     assert m["apex_rise_m"] > 0.05 and m["flight_time_s"] > 0.1 and m["clearance_m"] > 0
-    assert m["power_balance_relative"] < 1e-5
+    # the default accuracy keeps the balance inside simulate's 1e-4 check (measured 4.2e-5) and it
+    # tightens with the tolerances (legacy, rtol 1e-6: measured 4e-7)
+    assert m["power_balance_relative"] < 1e-4
+    _, leg = standard_jump(robot_ground, optimal, accuracy="legacy")
+    assert leg["power_balance_relative"] < 1e-5
 
 
 @pytest.mark.slow
@@ -297,20 +301,42 @@ def test_standard_jump_apex_converges_as_rtol_is_tightened(robot_ground, optimal
 
 
 @pytest.mark.slow
+def test_default_accuracy_agrees_with_the_tight_reference_on_the_standard_jump(robot_ground, optimal):
+    """The fast default (rtol 1e-5, atol 1e-7 m / 1e-5 m/s / 1e-5 J, structured Jacobian, events located
+    "auto") and the reference preset (rtol 1e-9, atol 1e-12) from one rest state: apex, clearance and flight
+    time within 0.5 % (measured: apex −2.6e-5, see docs/performance.md), and the fast run takes fewer
+    than half the steps."""
+    from el_tensegrity.scenarios import rest_state, standard_jump
+
+    m = robot_ground
+    pv = m.parameters(optimal)
+    x0 = rest_state(m, pv)
+    fast = standard_jump(m, pv, x0=x0)[1]
+    ref = standard_jump(m, pv, x0=x0, accuracy="reference")[1]
+    assert fast["took_off"] and fast["landed"] and ref["took_off"] and ref["landed"]
+    for k in ("apex_com_height_m", "clearance_m", "flight_time_s"):
+        assert fast[k] == pytest.approx(ref[k], rel=5e-3), (k, fast[k], ref[k])
+    assert fast["n_steps"] < 0.5 * ref["n_steps"]
+
+
+@pytest.mark.slow
 def test_apex_event_is_the_ballistic_apex_of_the_take_off_state(robot_ground, optimal):
     """After take-off only gravity acts on the COM, so the located apex (cubic Hermite of the COM height on
-    the event sub-grid) must equal z + vz²/(2g) of the located take-off state.  Tolerance 2e-9 m: the
-    take-off state is interpolated linearly on a 15.6 µs sub-grid (COM height error ≤ g h²/8 = 3e-10 m);
-    measured 4.6e-10 m at rtol 1e-6 (4.2e-10 m at rtol 1e-9)."""
+    the event sub-grid) must equal z + vz²/(2g) of the located take-off state.  Tolerance 2e-9 m at rtol
+    1e-6 (the legacy preset): the take-off state is interpolated linearly on a 15.6 µs sub-grid (COM height
+    error ≤ g h²/8 = 3e-10 m); measured 4.6e-10 m (4.2e-10 m at rtol 1e-9).  At the default accuracy the
+    integrator's own error in flight dominates (Newton iterates converged to the velocity atol 1e-5 m/s;
+    measured 7.4e-9 m): bound 1e-7 m."""
     from el_tensegrity.scenarios import rest_state, standard_jump
     from el_tensegrity.sim import guard
 
     m = robot_ground
     pv = m.parameters(optimal)
-    res, _ = standard_jump(m, pv, x0=rest_state(m, pv), stop_at="apex")
-    to, ap = res.event("take-off"), res.event("apex")
-    z_ballistic = float(guard(m, "ballistic_apex")(to["x"], pv))
-    assert abs(ap["com_z"] - z_ballistic) < 2e-9
+    for accuracy, tol in (("default", 1e-7), ("legacy", 2e-9)):
+        res, _ = standard_jump(m, pv, x0=rest_state(m, pv), stop_at="apex", accuracy=accuracy)
+        to, ap = res.event("take-off"), res.event("apex")
+        z_ballistic = float(guard(m, "ballistic_apex")(to["x"], pv))
+        assert abs(ap["com_z"] - z_ballistic) < tol, accuracy
     # and the apex time is the take-off time plus vz/g
     assert ap["t"] == pytest.approx(to["t"] + to["com_vz"] / optimal.gravity_m_s2, abs=1e-6)
     assert res.t[-1] == pytest.approx(ap["t"])  # stop_at="apex" stops there
@@ -328,7 +354,7 @@ def test_simulated_rest_state_agrees_with_contact_form_finding(robot_ground, opt
 
     m = robot_ground
     pv = m.parameters(optimal)
-    x = rest_state(m, pv)
+    x = rest_state(m, pv, method="settle")
     eq = formfind(optimal, bc="contact").relaxed
     assert eq.ok
     A, B = x[:m.nq].reshape(-1, 3), eq.q.reshape(-1, 3).copy()

@@ -25,9 +25,10 @@ def add_arguments(ap) -> None:
                     help="scenario (default standard-jump)")
     ap.add_argument("--torque", type=float, default=None, help="jump torque on the grounded parallel pair, N·m "
                     "(default: the parameters' motor_torque_Nm, 50; at most motor_torque_limit_Nm)")
-    ap.add_argument("--accuracy", default="default", choices=["default", "reference", "legacy"],
-                    help="tolerance preset (default: rtol 1e-5, atol 1e-7 m / 1e-5 m/s / 1e-5 J, the apex within "
-                         "1e-4 of the tight reference; reference: rtol 1e-9; legacy: rtol 1e-6, atol 1e-9)")
+    ap.add_argument("--accuracy", default=None, choices=["default", "reference", "legacy"],
+                    help="tolerance preset (default: 'default' for the jumps — rtol 1e-5, atol 1e-7 m / 1e-5 m/s / "
+                         "1e-5 J, the apex within 1e-4 of the tight reference —, 'legacy' for settle — rtol 1e-6, "
+                         "atol 1e-9: its power balance needs it —; reference: rtol 1e-9)")
     ap.add_argument("--rtol", type=float, default=None, help="IDAS relative tolerance overriding the preset's")
     ap.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
                     f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
@@ -62,15 +63,16 @@ def run(args) -> int:
     pv = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
     fn = SCENARIOS[args.scenario]
-    kw = {"mode": mode, "accuracy": args.accuracy, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
+    accuracy = args.accuracy or ("legacy" if args.scenario == "settle" else "default")  # the scenario's own
+    kw = {"mode": mode, "accuracy": accuracy, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
     if args.scenario != "settle":
         kw["torque"] = torque
     res, m = fn(model, pv, **kw)
     m["wall_time_s"] = time.perf_counter() - t0
-    rtol = IntegratorOptions(accuracy=args.accuracy, rtol=args.rtol).tolerances[0]
-    m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": args.accuracy, "rtol": rtol,
+    rtol = IntegratorOptions(accuracy=accuracy, rtol=args.rtol).tolerances[0]
+    m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": accuracy, "rtol": rtol,
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
-    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, accuracy {args.accuracy}, "
+    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, accuracy {accuracy}, "
           f"rtol {rtol:g})")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":

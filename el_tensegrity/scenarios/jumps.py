@@ -141,8 +141,9 @@ def _settled(model, pv, face, U, drop_height, damping_boost, duration, mode, pro
     pvb = _boosted(model, pv, damping_boost)
     q0 = model.reference_configuration(pvb, face=face, height=drop_height)
     act = PiecewiseLinear([0.0, min(0.5, duration / 2), duration], np.vstack([np.zeros_like(U), U, U]))
+    # the former tolerances (legacy): like the physical drop, this run's energy scale is small (~2 J)
     res = simulate(model, pvb, np.r_[q0, np.zeros(model.nq)], act, (0.0, duration), mode=mode,
-                   detect_events=False, progress=progress)
+                   accuracy="legacy", detect_events=False, progress=progress)
     x = res.x[-1].copy()  # velocities kept: regularised friction "sticks" by a tiny creep velocity
     q, v = model.project(x[:model.nq], x[model.nq:], pv)
     return np.r_[q, v]
@@ -267,9 +268,13 @@ def release_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, 
 
 
 def settle(model, params, face=DEFAULT_FACE, *, drop_height: float = 0.02, duration: float = 2.0,
-           mode: str = "compiled", accuracy: str = "default", rtol: float | None = None, atol=None,
+           mode: str = "compiled", accuracy: str = "legacy", rtol: float | None = None, atol=None,
            progress: bool = False, **kw):
-    """Drop from ``drop_height`` (lowest node height, m) onto ``face`` with the real parameters."""
+    """Drop from ``drop_height`` (lowest node height, m) onto ``face`` with the real parameters.
+
+    ``accuracy`` defaults to ``"legacy"`` (rtol 1e-6, atol 1e-9), not the jump's fast default: the drop's
+    energy scale (2.5 J) is 28× smaller than the jump's, so the fast preset's state errors give a power
+    residual of 5.5e-4 of it (legacy: 5.9e-5), above simulate's 1e-4 check; the run is short either way."""
     t_wall = time.perf_counter()
     pv = _pvec(model, params)
     q0 = model.reference_configuration(pv, face=face, height=drop_height)

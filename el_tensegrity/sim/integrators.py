@@ -422,12 +422,14 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
     progress
         show the compiler's progress if the model library has to be built first.
     restart_at_knots
-        integrate each knot interval separately (one IDAS run each, restarted at the knot: what a zero-order
-        hold needs, its torque jumps there), or — ``False``, the default of a piecewise linear profile — the
-        whole duration in one run with the torque interpolated between the knots inside the ODE (hat
-        functions of τ: continuous; IDAS steps over the kinks of u̇ under its error control).  One run saves
-        the restarts (order 1, a tiny first step, a Newton-matrix setup per step while the step grows),
-        which dominate short pieces and their sensitivities.
+        ``True`` (default; ``None`` means the same) — integrate each knot interval separately (one IDAS run
+        each, restarted at the knot: what a zero-order hold needs, its torque jumps there); ``False`` (a
+        piecewise linear profile only) — the whole duration in one run with the torque interpolated between
+        the knots inside the ODE (hat functions of τ: continuous; IDAS steps over the kinks of u̇ under its
+        error control).  One run saves the restarts (order 1, a tiny first step), but measured on the
+        45 ms push-off with 4 knots it is not faster (240 vs 269 ms plain, noise level) and its adjoint
+        gradient is 100× less accurate at rtol 1e-6 (4e-4 vs 4e-6 of the largest component; forward
+        sensitivities unaffected), so it is an option, not the default.
 
     Notes
     -----
@@ -442,7 +444,7 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
     if not nm.isidentifier():
         raise ValueError(f"name = {nm!r} is not allowed: must be a valid identifier (CasADi Function name)")
     if restart_at_knots is None:
-        restart_at_knots = par.kind != "linear"
+        restart_at_knots = True
     if not isinstance(restart_at_knots, bool):
         raise ValueError(f"restart_at_knots = {restart_at_knots!r} is not allowed: True, False or None")
     if not restart_at_knots and par.kind == "zoh":
