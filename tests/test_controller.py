@@ -109,6 +109,7 @@ def test_support_face_when_the_lowest_three_nodes_are_not_a_face(ground_model, p
     # choose an end node that forms no hull face with nodes 0 and 5 and put it at the bottom
     k = next(i for i in range(t.n_nodes) if i not in OPEN and frozenset((0, 5, i)) not in faces)
     X[k, 2] = -0.01
+    X[2, 2] += 0.005  # node 2 above nodes 0 and 5 (at rest the three touch the ground within 0.1 mm)
     sf = support_face(t, X.ravel())
     assert sf.source == "normal" and set(sf.lowest) != set(sf.face)
     assert frozenset(sf.face) in faces

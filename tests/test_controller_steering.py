@@ -26,7 +26,7 @@ def _launch(setup, delay):
     m, p, x0 = setup
     # a 0.2 s ramp (the report's is 0.5 s) keeps the test short; the steering does not depend on it
     d = DecisionController(m, p, torque=50.0, ramp=0.2, release_delay=delay).decide(0.0, x0[:m.nq])
-    res = simulate(m, p, x0, d.table(), (0.0, d.t_end + 0.08))
+    res = simulate(m, p, x0, d.table(), (0.0, d.t_end + 0.08), accuracy="legacy")  # rtol 1e-6, atol 1e-9
     assert res.q[-1, 2::3].min() > 0.02, "the robot must be airborne: the COM velocity is then ballistic"
     return d, res.com_vel[-1].copy()
 
