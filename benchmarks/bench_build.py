@@ -2,20 +2,25 @@
 
 Figures (medians; the machine has 2 noisy cores):
 
-* ``build_cold_s`` — ``build_model`` + code generation + compilation into an empty cache (one run: it is
-  long); ``compile_s`` is the compiler part alone (from the cache manifest).
+* ``build_cold_s`` — ``build_model`` + code generation + compilation into an empty cache of the library
+  ``simulate`` and the integrators load (the ground model's ``ode_power`` with its structured Jacobian and
+  directional derivatives; one run); ``compile_s`` is the compiler part alone (from the cache manifest);
+  target 30 s.
+* ``first_jump_s`` — the whole ``el-tensegrity simulate`` process on an empty cache (full mode only);
+  target 60 s; ``simulate_process_s`` the same process again, warm (target 1 s).
+* ``cache_hit_s`` — ``build_model`` + cache load of that library; target 0.5 s.
 * ``build_warm_s`` — ``build_model`` + cache load (key, SHA-256 check, dlopen, probe); target ≤ 0.5 s;
   ``load_s`` is the cache load alone.
 * ``load_unprobed_s`` — the first load of an entry no probe process has vouched for yet (``probed.json``
   missing: an entry from an older version, or a replaced library): the same plus the probe of the library
   and its derivatives in a child process; paid once per entry.
-* ``rhs_eval_us`` / ``jac_eval_us`` — µs per evaluation of ``ode`` / its Jacobian ``jac_ode``,
+* ``ode_eval_us[...]`` / ``jac_ode_eval_us[...]`` — µs per evaluation of ``ode`` / its Jacobian ``jac_ode``,
   compiled, with the interpreted (SX virtual machine) time as baseline; ``ratio`` = interpreted / compiled.
   Evaluated through ``Function.map(N, "serial")`` so that the ~30 µs Python call overhead is excluded.
 * ``idas_sim_s`` — wall time of a passive IDAS run (0.2 s of motion from a perturbed rest shape) with the
   compiled ``ode`` (its Newton matrix from ``jac_ode``) vs the interpreted one, both called on MX symbols.
 
-``--quick`` uses the 3-bar prism for the cold build (seconds instead of about a minute); the evaluation
+``--quick`` uses the 3-bar prism for the cold build and the cache hit; the evaluation
 figures always use the jointed icosahedron (its warm cache entry is built once if missing).
 """
 
@@ -59,17 +64,49 @@ def run(quick: bool) -> list[dict]:
     repeat = 3 if quick else 7
     with tempfile.TemporaryDirectory(prefix="bench_build_") as tmp:
         # ------------------------------------------------------------------ cold build
+        # the library simulate and the integrators load: ode_power with its structured derivatives
+        from el_tensegrity.sim.integrators import SENSITIVITY_DERIVATIVES
+
         topo = et.prism if quick else et.icosahedron
         label = "prism-3bar" if quick else "icosahedron"
         t0 = time.perf_counter()
-        m = et.build_model(topo(), "jointed")
-        C.model_functions(m, cache=tmp, progress=True)
+        m = et.build_model(topo(), "jointed", ground=True)
+        C.model_functions(m, names=["ode_power"], cache=tmp, progress=True, derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
         cold = time.perf_counter() - t0
-        man = C.cache_entry(m, cache=tmp)
-        out.append({"name": "build_cold_s", "value": round(cold, 2), "unit": "s", "model": f"jointed {label}",
+        man = C.cache_entry(m, ["ode_power"], cache=tmp, derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
+        out.append({"name": "build_cold_s", "value": round(cold, 2), "unit": "s", "target": 30.0,
+                    "model": f"jointed {label} with ground and member contact (ode_power + structured derivatives)",
                     "compile_s": man["compile_s"], "codegen_s": man["codegen_s"],
                     "units": {c: [u["bytes"], u["compile_s"], u["flags"]] for c, u in man["sources"].items()},
                     "flags": f"{' '.join(C.DEFAULT_FLAGS)} / large {' '.join(C.LARGE_FLAGS)}"})
+        if not quick:
+            # the whole first `el-tensegrity simulate` on an empty cache (library build, statics solver, jump)
+            import os
+            import subprocess
+            import sys
+
+            env = dict(os.environ, EL_TENSEGRITY_CACHE=str(Path(tmp) / "first"))
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", "import sys, el_tensegrity.cli as c; sys.exit(c.main())", "simulate"], env=env, check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            first = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", "import sys, el_tensegrity.cli as c; sys.exit(c.main())", "simulate"], env=env, check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            second = time.perf_counter() - t0
+            out.append({"name": "first_jump_s", "value": round(first, 2), "unit": "s", "target": 60.0,
+                        "note": "el-tensegrity simulate (standard jump) as a process on an empty cache"})
+            out.append({"name": "simulate_process_s", "value": round(second, 2), "unit": "s", "target": 1.0,
+                        "note": "the same process once the cache is warm"})
+        # the cache hit of the ground model's simulation library
+        ts = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            mg = et.build_model(topo(), "jointed", ground=True)
+            C.model_functions(mg, names=["ode_power"], cache=tmp, progress=False, derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
+            ts.append(time.perf_counter() - t0)
+        out.append({"name": "cache_hit_s", "value": round(statistics.median(ts), 3), "unit": "s", "target": 0.5,
+                    "model": f"jointed {label} with ground: build_model + cache load (key, SHA-256, dlopen, probe)"})
         # ------------------------------------------------------------------ warm build (icosahedron)
         ico_cache = tmp
         if quick:
@@ -112,8 +149,8 @@ def run(quick: bool) -> list[dict]:
         XD = np.tile(m["ode"](x, np.zeros(m.nu), pv).full(), (1, n_map))
         fi, fc = m["ode"], fns["ode"]
         Ji, Jc = fi.jacobian(), fc.jacobian()
-        for name, (a, b, args) in {"rhs_eval_us": (fc, fi, (X, U, PV)),
-                                   "jac_eval_us": (Jc, Ji, (X, U, PV, XD))}.items():
+        for name, (a, b, args) in {"ode_eval_us[compiled vs interpreted]": (fc, fi, (X, U, PV)),
+                                   "jac_ode_eval_us[compiled vs interpreted]": (Jc, Ji, (X, U, PV, XD))}.items():
             tc = _median_per_eval(a, args, n_map, repeat) * 1e6
             ti = _median_per_eval(b, args, n_map, repeat) * 1e6
             out.append({"name": name, "value": round(tc, 2), "unit": "us", "baseline": round(ti, 2),

@@ -10,7 +10,8 @@ and after each figure is recorded, because the 2 cores are shared):
 * ``montecarlo_jumps_per_min`` — throughput of :func:`el_tensegrity.studies.monte_carlo` (default spec:
   settle, one controller jump, up to 6 s to come to rest) on a local process pool of 2 workers.
 * ``montecarlo_wall_per_jump_s`` — wall seconds per jump with 2 workers; ``baseline`` = the same study with
-  1 worker, so ``ratio`` = the speed-up from 1 to 2 workers (``target`` 1.8 on 2 cores).
+  1 worker, so ``ratio`` = the speed-up from 1 to 2 workers; ``montecarlo_speedup`` is that speed-up as
+  its own figure (``target`` 1.8 on 2 cores, a lower bound).
 """
 
 from __future__ import annotations
@@ -74,6 +75,8 @@ def run(quick: bool) -> list[dict]:
                 "n_jumps": 2 * n, "after_release_s": spec.after_release_s, "errors": w2[3],
                 "load_before": w2[1], "load_after": w2[2]})
     out.append({"name": "montecarlo_wall_per_jump_s", "value": w2[0], "unit": "s", "workers": 2,
-                "baseline": w1[0], "baseline_workers": 1, "ratio": w1[0] / w2[0], "target": 1.8,
+                "baseline": w1[0], "baseline_workers": 1, "ratio": w1[0] / w2[0],
                 "n_jumps": {"1": n, "2": 2 * n}, "load_before": w1[1], "load_after": w2[2]})
+    out.append({"name": "montecarlo_speedup", "value": w1[0] / w2[0], "unit": "x", "target": 1.8,
+                "note": "wall per jump with 1 worker / with 2 workers (the ratio above), on 2 cores"})
     return out

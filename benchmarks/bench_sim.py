@@ -1,21 +1,37 @@
-"""Simulation benchmarks: RHS cost (compiled / interpreted / NumPy), standard jump vs solve_ivp, settling.
+"""Simulation benchmarks (issue 8): the standard and release jumps, the rest state, the push-off with its
+sensitivities, the RHS and RHS+Jacobian cost.  What every figure compares and how accurate it is:
+benchmarks/README.md.
 
-Figures (JSON lines via ``benchmarks/run.py``):
+Figures (JSON lines via ``benchmarks/run.py``; medians; ``ratio`` = baseline ÷ value; ``target`` bounds
+``value`` from above, in its unit):
 
-* ``rhs_eval_us`` — µs per dynamics evaluation of the jointed robot with ground and member contact:
-  compiled (baseline = the NumPy reference, ratio = NumPy / compiled), interpreted (ratio likewise), NumPy.
-  Measured as one batched call over 200 states (``Function.map``) so the Python call overhead (~30 µs) is
-  not what is timed; the NumPy figure is one call per state, as a researcher would write it.
-* ``jump_wall_s`` — wall seconds of the standard jump (2.5 s of motion, rtol 1e-6) through compiled IDAS;
-  and the push-off (release → take-off) through compiled IDAS vs ``scipy.integrate.solve_ivp`` (LSODA) on
-  the NumPy model at the same tolerances from the same release state to just after take-off, with both
-  apex heights (ballistic from the take-off state: exact once no node touches the ground).
-* ``settle_wall_s`` — wall seconds of the rest-state settling (2 s of boosted-damping motion).
-* ``push_off_sens_s`` — the OCP building block (:func:`el_tensegrity.sim.integrator`, compiled, rtol 1e-6):
-  the ballistic apex after a 45 ms push-off from the static compressed state as a function of 10
-  piecewise-linear torque knots on the jumping pair — the plain objective, its 10 forward sensitivities
-  and its adjoint gradient (IDAS), each as a multiple of the plain objective (``baseline``; ``ratio`` =
-  baseline ÷ value).  Gradient accuracy vs tolerance: docs/simulation.md, "Sensitivities".
+* ``rhs_eval_us`` — µs per ``ode_power`` evaluation (the IDAS right-hand side: ẋ and the power terms) of
+  the jointed robot with ground and member contact, compiled, one batched call over 200 states
+  (``Function.map``: the ~30 µs Python call overhead is not timed); baseline the NumPy oracle
+  (``numpy_reference.NumpyRobot.rhs``, one call per state); target: ≥ 100× faster.
+* ``rhs_interpreted_eval_us`` — the same, CasADi's SX virtual machine; baseline the NumPy oracle.
+* ``rhs_jac_eval_us`` — the RHS plus its Jacobian w.r.t. x as IDAS requests them (``jac_ode_power`` with
+  only the ∂/∂x outputs requested: the compiled wrapper skips the ∂/∂u, ∂/∂p groups); baseline the RHS
+  alone (so ``ratio`` < 1: ``1/ratio`` is the Jacobian's cost in RHS evaluations).
+* ``rest_state_s`` — :func:`~el_tensegrity.scenarios.rest_state` from an empty in-memory cache (default:
+  contact form finding, the solver built once per process); baseline the former default, a 2 s settle
+  simulation (``method="settle"``).
+* ``jump_wall_s`` — the standard jump (ramp 0.5 s, hold 1 s, release, 1 s after; 2.5 s of motion) from the
+  rest state, default path (accuracy "default", structured Jacobian, events "auto"); baseline the previous
+  default path (accuracy "legacy": rtol 1e-6, atol 1e-9; events re-integrated; same library); target
+  0.35 s.  ``apex_rel_err`` beside it: apex vs the reference run (accuracy "reference", rtol 1e-9, atol
+  1e-12; full mode only).
+* ``release_jump_wall_s`` — from rest with 50 N·m held (static, form finding), release at t = 0, to 0.5 s
+  after touch-down; baseline the legacy path; target 0.15 s; apex error vs the reference likewise.
+* ``push_off_ivp_s`` — release → take-off + 5 ms (legacy tolerances) through compiled IDAS; baseline
+  ``scipy.integrate.solve_ivp`` (LSODA) on the NumPy oracle at the same tolerances from the same state.
+* ``push_off_sens_s[...]`` — the OCP building block (:func:`el_tensegrity.sim.integrator`, compiled, the
+  default accuracy): the ballistic apex after a 45 ms push-off from the static compressed state as a
+  function of 10 piecewise-linear torque knots on the jumping pair; ``[plain]`` the objective,
+  ``[forward]`` with its 10 forward sensitivities, ``[adjoint]`` its adjoint gradient; baseline the plain
+  objective (``ratio`` = plain ÷ value < 1), target 5× / 3× the plain objective.
+* ``mujoco_jump_wall_s`` — only when the optional ``mujoco`` package is installed: see bench_mujoco (not
+  part of this file).
 """
 
 from __future__ import annotations
@@ -33,10 +49,12 @@ def _median(fn, repeat):
 
 
 def run(quick: bool) -> list[dict]:
+    import casadi as ca
+
     import el_tensegrity as et
     from el_tensegrity.model import build_model
     from el_tensegrity.numpy_reference import NumpyRobot
-    from el_tensegrity.scenarios import jump_actuation, rest_state, standard_jump
+    from el_tensegrity.scenarios import release_jump, rest_state, standard_jump
     from el_tensegrity.scenarios.jumps import _REST_CACHE
     from el_tensegrity.sim import guard, model_functions_for, simulate
 
@@ -47,63 +65,92 @@ def run(quick: bool) -> list[dict]:
     pv = m.parameters(par)
     out = []
 
-    # ------------------------------------------------------------------ rhs_eval_us
+    # ------------------------------------------------------------------ rhs_eval_us, rhs_jac_eval_us
     x_rest = rest_state(m, pv)
     rng = np.random.default_rng(0)
     N = 200
     X = x_rest[:, None] + np.r_[rng.normal(scale=1e-3, size=(m.nq, N)), rng.normal(scale=0.2, size=(m.nq, N))]
     U = np.zeros((m.nu, N))
     P = np.repeat(pv[:, None], N, axis=1)
-    f_c = model_functions_for(m, "compiled")["ode_power"].map(N)
-    f_i = m["ode_power"].map(N)
+    fc = model_functions_for(m, "compiled")["ode_power"]
+    f_c, f_i = fc.map(N), m["ode_power"].map(N)
     t_c = _median(lambda: f_c(X, U, P), rep) / N * 1e6
     t_i = _median(lambda: f_i(X, U, P), rep) / N * 1e6
     nr = NumpyRobot(m, pv)
     n_np = 10 if quick else 40
     t_np = _median(lambda: [nr.rhs(0.0, X[:, k], U[:, k]) for k in range(n_np)], max(2, rep // 2)) / n_np * 1e6
-    out.append({"name": "rhs_eval_us[compiled]", "value": t_c, "unit": "us", "baseline": t_np, "ratio": t_np / t_c})
-    out.append({"name": "rhs_eval_us[interpreted]", "value": t_i, "unit": "us", "baseline": t_np,
+    out.append({"name": "rhs_eval_us", "value": t_c, "unit": "us", "baseline": t_np, "ratio": t_np / t_c,
+                "target": t_np / 100, "target_note": ">= 100x the NumPy oracle"})
+    out.append({"name": "rhs_interpreted_eval_us", "value": t_i, "unit": "us", "baseline": t_np,
                 "ratio": t_np / t_i})
-    out.append({"name": "rhs_eval_us[numpy]", "value": t_np, "unit": "us"})
+    # the RHS and the x-Jacobian as IDAS asks for them (the u and p outputs not requested)
+    J = fc.jacobian()
+    xs, us, ps = ca.MX.sym("x", m.nx), ca.MX.sym("u", m.nu), ca.MX.sym("p", m.layout.size)
+    xdot, pw = fc(xs, us, ps)
+    jo = J(x=xs, u=us, p=ps, out_xdot=xdot, out_power=pw)
+    fj = ca.Function("rhs_jac_x", [xs, us, ps], [xdot, pw, jo["jac_xdot_x"], jo["jac_power_x"]]).map(N)
+    t_j = _median(lambda: fj(X, U, P), rep) / N * 1e6
+    out.append({"name": "rhs_jac_eval_us", "value": t_j, "unit": "us", "baseline": t_c, "ratio": t_c / t_j,
+                "jacobian_in_rhs_evaluations": (t_j - t_c) / t_c})
 
-    # ------------------------------------------------------------------ settle_wall_s
-    def settle_once():
+    # ------------------------------------------------------------------ rest_state_s
+    def rest(method):
         _REST_CACHE.clear()
-        rest_state(m, pv)
+        rest_state(m, pv, method=method)
 
-    out.append({"name": "settle_wall_s", "value": _median(settle_once, 1 if quick else 3), "unit": "s"})
+    t_ff = _median(lambda: rest("formfind"), rep)
+    t_settle = _median(lambda: rest("settle"), 1 if quick else 3)
+    out.append({"name": "rest_state_s", "value": t_ff, "unit": "s", "baseline": t_settle,
+                "ratio": t_settle / t_ff, "method": "formfind (baseline: settle)"})
 
-    # ------------------------------------------------------------------ jump_wall_s (full standard jump)
+    # ------------------------------------------------------------------ jump_wall_s, release_jump_wall_s
+    fast_kw = {}
+    legacy_kw = {"accuracy": "legacy", "event_location": "reintegrate"}
     res = {}
 
-    def jump():
-        res["r"], res["m"] = standard_jump(m, pv, x0=x_rest)
+    def jump(key, **kw):
+        res[key] = standard_jump(m, pv, x0=x_rest, **kw)
 
-    t_jump = _median(jump, 1 if quick else 3)
-    out.append({"name": "jump_wall_s[compiled idas, 2.5 s standard jump]", "value": t_jump, "unit": "s",
-                "n_steps": res["m"]["n_steps"], "apex_com_height_m": res["m"]["apex_com_height_m"]})
+    def rel(key, **kw):
+        res[key] = release_jump(m, pv, stop_at="touch-down", stop_delay=0.5, **kw)
 
-    # ------------------------------------------------------------------ release -> take-off: ours vs solve_ivp
+    rest_state(m, pv, torque=par.motor_torque_Nm)  # the held rest state: cached before the release timings
+    for name, fn, target in (("jump_wall_s", jump, 0.35), ("release_jump_wall_s", rel, 0.15)):
+        t_fast = _median(lambda: fn("fast", **fast_kw), 1 if quick else 3)
+        t_leg = _median(lambda: fn("legacy", **legacy_kw), 1 if quick else 3)
+        mf, ml = res["fast"][1], res["legacy"][1]
+        row = {"name": name, "value": t_fast, "unit": "s", "baseline": t_leg, "ratio": t_leg / t_fast,
+               "target": target, "n_steps": mf["n_steps"], "baseline_n_steps": ml["n_steps"],
+               "apex_com_height_m": mf["apex_com_height_m"], "baseline_apex_com_height_m": ml["apex_com_height_m"]}
+        if not quick:
+            fn("ref", accuracy="reference")
+            a_ref = res["ref"][1]["apex_com_height_m"]
+            row.update({"reference_apex_com_height_m": a_ref, "reference_n_steps": res["ref"][1]["n_steps"],
+                        "apex_rel_err": mf["apex_com_height_m"] / a_ref - 1,
+                        "baseline_apex_rel_err": ml["apex_com_height_m"] / a_ref - 1})
+            for k in ("clearance_m", "flight_time_s"):
+                if mf.get(k) is not None and res["ref"][1].get(k):
+                    row[f"{k[:-2]}_rel_err"] = mf[k] / res["ref"][1][k] - 1
+        out.append(row)
+
+    # ------------------------------------------------------------------ push_off_ivp_s: ours vs solve_ivp
     # After take-off only gravity acts on the COM, so the apex is exactly z + vz²/(2g) of the take-off state:
     # both integrators run release → take-off + 5 ms from the same state and their apexes are compared.
     from scipy.integrate import solve_ivp
 
-    r = res["r"]
-    k_rel = int(np.searchsorted(r.t, 1.5))
-    x_rel = r.x[k_rel]
-    t_to = r.event("take-off")["t"]
-    span = (float(r.t[k_rel]), float(t_to) + 0.005)
+    rj = standard_jump(m, pv, x0=x_rest)[0]
+    k_rel = int(np.searchsorted(rj.t, 1.5))
+    x_rel = rj.x[k_rel]
+    t_to = rj.event("take-off")["t"]
+    span = (float(rj.t[k_rel]), float(t_to) + 0.005)
     rtol, atol = 1e-6, 1e-9
     ballistic = guard(m, "ballistic_apex")
-
-    def apex_of(x):
-        return float(ballistic(x[:m.nx], pv))
 
     def ours():
         res["ours"] = simulate(m, pv, x_rel, None, span, rtol=rtol, atol=atol, project=False, detect_events=False)
 
     t_ours = _median(ours, 1 if quick else 3)
-    apex_ours = apex_of(res["ours"].x[-1])
+    apex_ours = float(ballistic(res["ours"].x[-1][:m.nx], pv))
     u0 = np.zeros(m.nu)
     span_np = (span[0], span[0] + 0.01) if quick else span
     t0 = time.perf_counter()
@@ -112,15 +159,14 @@ def run(quick: bool) -> list[dict]:
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")
     scale = (span[1] - span[0]) / (span_np[1] - span_np[0])
-    row = {"name": "jump_wall_s[release->take-off, compiled idas vs solve_ivp LSODA numpy]",
-           "value": t_ours, "unit": "s", "baseline": t_np_ivp * scale, "ratio": t_np_ivp * scale / t_ours,
-           "apex_com_height_m": apex_ours, "apex_com_height_m_full_run": r.event("apex")["com_z"],
+    row = {"name": "push_off_ivp_s", "value": t_ours, "unit": "s", "baseline": t_np_ivp * scale,
+           "ratio": t_np_ivp * scale / t_ours, "rtol": rtol, "atol": atol, "apex_com_height_m": apex_ours,
            "solve_ivp_nfev": int(sol.nfev), "window_s": span[1] - span[0]}
     if quick:
         row["note"] = "quick: solve_ivp timed over 10 ms and extrapolated linearly; apexes not compared"
     else:
-        row["apex_com_height_m_solve_ivp"] = apex_of(sol.y[:, -1])
-        row["apex_agree_m"] = abs(row["apex_com_height_m_solve_ivp"] - apex_ours)
+        row["baseline_apex_com_height_m"] = float(ballistic(sol.y[:, -1], pv))
+        row["apex_agree_m"] = abs(row["baseline_apex_com_height_m"] - apex_ours)
     out.append(row)
     out.extend(_push_off_sensitivities(m, par, pv, rep))
     return out
@@ -138,7 +184,7 @@ def _push_off_sensitivities(m, par, pv, rep) -> list[dict]:
     prof = TorqueParameterisation.uniform("linear", K)
     B = np.zeros((m.nu, 1))
     B[list(m.topology.jumping_pair(DEFAULT_FACE))] = 1.0
-    F = integrator(m, prof, rtol=1e-6, atol=1e-9)
+    F = integrator(m, prof)  # the default accuracy, as the OCP gets it
     w = ca.MX.sym("w", K)
     apex = guard(m, "ballistic_apex")(F(x0=x0, u=ca.DM(B) @ w.T, p=pv, T=0.045)["xf"], pv)
     J = ca.Function("apex", [w], [apex])
@@ -150,9 +196,11 @@ def _push_off_sensitivities(m, par, pv, rep) -> list[dict]:
     t_plain = _median(lambda: J(w0), n)
     t_fwd = _median(lambda: Jf(w0, a0, np.eye(K)), n)
     t_adj = _median(lambda: G(w0), n)
-    base = {"unit": "s", "baseline": t_plain, "knots": K, "push_off_s": 0.045, "apex_m": float(a0)}
-    return [{"name": "push_off_sens_s[plain objective]", "value": t_plain, "unit": "s"},
-            {"name": f"push_off_sens_s[{K} forward sensitivities]", "value": t_fwd, **base,
-             "ratio": t_plain / t_fwd, "multiple_of_plain": t_fwd / t_plain, "target_multiple": 5.0},
-            {"name": "push_off_sens_s[adjoint gradient]", "value": t_adj, **base,
-             "ratio": t_plain / t_adj, "multiple_of_plain": t_adj / t_plain, "target_multiple": 3.0}]
+    base = {"unit": "s", "baseline": t_plain, "knots": K, "push_off_s": 0.045, "apex_m": float(a0),
+            "accuracy": "default"}
+    return [{"name": "push_off_sens_s[plain]", "value": t_plain, **{k: v for k, v in base.items()
+                                                                    if k != "baseline"}},
+            {"name": "push_off_sens_s[forward]", "value": t_fwd, **base, "ratio": t_plain / t_fwd,
+             "multiple_of_plain": t_fwd / t_plain, "target": 5.0 * t_plain, "target_note": "<= 5x the plain"},
+            {"name": "push_off_sens_s[adjoint]", "value": t_adj, **base, "ratio": t_plain / t_adj,
+             "multiple_of_plain": t_adj / t_plain, "target": 3.0 * t_plain, "target_note": "<= 3x the plain"}]

@@ -37,9 +37,8 @@ def run(quick: bool) -> list[dict]:
         t_ff = median_time(lambda: st.formfind(params, fidelity=fidelity, solver=S), repeat=repeat, number=n // 2)
         suffix = "" if fidelity == "jointed" else "_lumped"
         figs += [
-            {"name": f"equilibrium_ms{suffix}", "value": t_rel * 1e3, "unit": "ms",
-             "baseline": 20.0, "ratio": t_rel * 1e3 / 20.0, "note": "relaxed state from the reference configuration; "
-             "baseline = target"},
+            {"name": f"equilibrium_ms{suffix}", "value": t_rel * 1e3, "unit": "ms", "target": 20.0,
+             "note": "relaxed state from the reference configuration"},
             {"name": f"equilibrium_compressed_ms{suffix}", "value": t_comp * 1e3, "unit": "ms",
              "note": "50 N·m on the jumping pair, warm start from the relaxed state"},
             {"name": f"formfind_ms{suffix}", "value": t_ff * 1e3, "unit": "ms", "note": "relaxed + compressed + U, h"},
@@ -60,7 +59,6 @@ def run(quick: bool) -> list[dict]:
                     progress=False)
         times.append(time.perf_counter() - t0)
     t = float(np.median(times))
-    figs.append({"name": "kappa_sweep_50_s", "value": t, "unit": "s", "baseline": 5.0, "ratio": t / 5.0,
-                 "note": f"jointed, 2 workers, incl. model build and pool start; {res.n_errors} errors; "
-                         f"baseline = target"})
+    figs.append({"name": "kappa_sweep_50_s", "value": t, "unit": "s", "target": 5.0,
+                 "note": f"jointed, 2 workers, incl. model build and pool start; {res.n_errors} errors"})
     return figs
