@@ -24,7 +24,9 @@ Figures (JSON lines via ``benchmarks/run.py``; medians; ``ratio`` = baseline ÷ 
 * ``release_jump_wall_s`` — from rest with 50 N·m held (static, form finding), release at t = 0, to 0.5 s
   after touch-down; baseline the legacy path; target 0.15 s; apex error vs the reference likewise.
 * ``push_off_ivp_s`` — release → take-off + 5 ms (legacy tolerances) through compiled IDAS; baseline
-  ``scipy.integrate.solve_ivp`` (LSODA) on the NumPy oracle at the same tolerances from the same state.
+  ``scipy.integrate.solve_ivp`` (LSODA) on the NumPy oracle at the same tolerances from the same state,
+  timed over the first 10 ms and extrapolated (it is ~3000× slower); the largest state difference after
+  those 10 ms beside it.
 * ``push_off_sens_s[...]`` — the OCP building block (:func:`el_tensegrity.sim.integrator`, compiled, the
   default accuracy): the ballistic apex after a 45 ms push-off from the static compressed state as a
   function of 10 piecewise-linear torque knots on the jumping pair; ``[plain]`` the objective,
@@ -151,22 +153,25 @@ def run(quick: bool) -> list[dict]:
 
     t_ours = _median(ours, 1 if quick else 3)
     apex_ours = float(ballistic(res["ours"].x[-1][:m.nx], pv))
+    # solve_ivp on the NumPy oracle is ~3000x slower: timed over the first 10 ms and extrapolated linearly;
+    # the accuracy figure is the largest state difference there against our run over the same window
     u0 = np.zeros(m.nu)
-    span_np = (span[0], span[0] + 0.01) if quick else span
+    span_np = (span[0], span[0] + 0.01)
     t0 = time.perf_counter()
     sol = solve_ivp(nr.rhs, span_np, x_rel, method="LSODA", rtol=rtol, atol=atol, args=(u0,))
     t_np_ivp = time.perf_counter() - t0
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed: {sol.message}")
+    short = simulate(m, pv, x_rel, None, span_np, rtol=rtol, atol=atol, project=False, detect_events=False)
+    dq = np.abs(short.x[-1][:m.nq] - sol.y[:m.nq, -1]).max()
+    dv = np.abs(short.x[-1][m.nq:m.nx] - sol.y[m.nq:m.nx, -1]).max()
     scale = (span[1] - span[0]) / (span_np[1] - span_np[0])
     row = {"name": "push_off_ivp_s", "value": t_ours, "unit": "s", "baseline": t_np_ivp * scale,
            "ratio": t_np_ivp * scale / t_ours, "rtol": rtol, "atol": atol, "apex_com_height_m": apex_ours,
-           "solve_ivp_nfev": int(sol.nfev), "window_s": span[1] - span[0]}
-    if quick:
-        row["note"] = "quick: solve_ivp timed over 10 ms and extrapolated linearly; apexes not compared"
-    else:
-        row["baseline_apex_com_height_m"] = float(ballistic(sol.y[:, -1], pv))
-        row["apex_agree_m"] = abs(row["baseline_apex_com_height_m"] - apex_ours)
+           "solve_ivp_nfev": int(sol.nfev), "window_s": span[1] - span[0],
+           "baseline_window_s": span_np[1] - span_np[0], "max_position_difference_m": float(dq),
+           "max_velocity_difference_m_s": float(dv),
+           "note": "solve_ivp timed over the first 10 ms of the window and extrapolated linearly"}
     out.append(row)
     out.extend(_push_off_sensitivities(m, par, pv, rep))
     return out
