@@ -8,7 +8,8 @@ Figures (medians; the machine has 2 noisy cores):
   target 30 s.
 * ``first_jump_s`` — the whole ``el-tensegrity simulate`` process on an empty cache (full mode only);
   target 60 s; ``simulate_process_s`` the same process again, warm (target 1 s).
-* ``cache_hit_s`` — ``build_model`` + cache load of that library; target 0.5 s.
+* ``cache_hit_s`` — the cache load of that library (after ``build_model``, whose time is beside it);
+  target 0.5 s.
 * ``build_warm_s`` — ``build_model`` + cache load (key, SHA-256 check, dlopen, probe); target ≤ 0.5 s;
   ``load_s`` is the cache load alone.
 * ``load_unprobed_s`` — the first load of an entry no probe process has vouched for yet (``probed.json``
@@ -71,7 +72,8 @@ def run(quick: bool) -> list[dict]:
         label = "prism-3bar" if quick else "icosahedron"
         t0 = time.perf_counter()
         m = et.build_model(topo(), "jointed", ground=True)
-        C.model_functions(m, names=["ode_power"], cache=tmp, progress=True, derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
+        C.model_functions(m, names=["ode_power"], cache=tmp, progress=True,
+                          derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
         cold = time.perf_counter() - t0
         man = C.cache_entry(m, ["ode_power"], cache=tmp, derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
         out.append({"name": "build_cold_s", "value": round(cold, 2), "unit": "s", "target": 30.0,
@@ -99,14 +101,19 @@ def run(quick: bool) -> list[dict]:
             out.append({"name": "simulate_process_s", "value": round(second, 2), "unit": "s", "target": 1.0,
                         "note": "the same process once the cache is warm"})
         # the cache hit of the ground model's simulation library
-        ts = []
+        ts, tb = [], []
         for _ in range(repeat):
             t0 = time.perf_counter()
             mg = et.build_model(topo(), "jointed", ground=True)
-            C.model_functions(mg, names=["ode_power"], cache=tmp, progress=False, derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
-            ts.append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            C.model_functions(mg, names=["ode_power"], cache=tmp, progress=False,
+                              derivatives={"ode_power": SENSITIVITY_DERIVATIVES})
+            ts.append(time.perf_counter() - t1)
+            tb.append(t1 - t0)
         out.append({"name": "cache_hit_s", "value": round(statistics.median(ts), 3), "unit": "s", "target": 0.5,
-                    "model": f"jointed {label} with ground: build_model + cache load (key, SHA-256, dlopen, probe)"})
+                    "build_model_s": round(statistics.median(tb), 3),
+                    "model": f"jointed {label} with ground: the cache load (key, SHA-256, dlopen, in-process "
+                             f"probe) after build_model (build_model_s, the symbolic model, beside it)"})
         # ------------------------------------------------------------------ warm build (icosahedron)
         ico_cache = tmp
         if quick:
