@@ -29,7 +29,11 @@ def add_arguments(ap) -> None:
                     "(el_tensegrity.control.profile_io format, e.g. from 'el-tensegrity optimize --json') from "
                     "the state it starts from (its x0, else the rest or compressed state on its face); "
                     "replaces --scenario and --torque")
-    ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
+    ap.add_argument("--accuracy", default=None, choices=["default", "reference", "legacy"],
+                    help="tolerance preset (default: 'default' for the jumps — rtol 1e-5, atol 1e-7 m / 1e-5 m/s / "
+                         "1e-5 J, the apex within 1e-4 of the tight reference —, 'legacy' for settle — rtol 1e-6, "
+                         "atol 1e-9: its power balance needs it —; reference: rtol 1e-9)")
+    ap.add_argument("--rtol", type=float, default=None, help="IDAS relative tolerance overriding the preset's")
     ap.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
                     f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
     ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON")
@@ -48,9 +52,10 @@ def plot_result(res, metrics, path) -> None:
 def run(args) -> int:
     from ..model import build_model
     from ..scenarios import SCENARIOS, check_torque
+    from ..sim import IntegratorOptions
     from ..topology import icosahedron
 
-    if not (0 < args.rtol < 1):
+    if args.rtol is not None and not (0 < args.rtol < 1):
         raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
     if not args.power_tol > 0:
         raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be > 0")
@@ -64,14 +69,17 @@ def run(args) -> int:
     pv = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
     fn = SCENARIOS[args.scenario]
-    kw = {"mode": mode, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
+    accuracy = args.accuracy or ("legacy" if args.scenario == "settle" else "default")  # the scenario's own
+    kw = {"mode": mode, "accuracy": accuracy, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
     if args.scenario != "settle":
         kw["torque"] = torque
     res, m = fn(model, pv, **kw)
     m["wall_time_s"] = time.perf_counter() - t0
-    m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol,
+    rtol = IntegratorOptions(accuracy=accuracy, rtol=args.rtol).tolerances[0]
+    m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": accuracy, "rtol": rtol,
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
-    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, rtol {args.rtol:g})")
+    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, accuracy {accuracy}, "
+          f"rtol {rtol:g})")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":
         print(f"  final kinetic energy {m['final_kinetic_energy_J']:.3g} J, contact nodes "
@@ -125,18 +133,20 @@ def _run_profile(args) -> int:
     t0 = time.perf_counter()
     t_end = float(prof.t_s[-1]) + 1.0
     mode = "interpreted" if args.interpreted else "compiled"
-    res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, rtol=args.rtol, power_tol=args.power_tol,
-                   progress=True)
+    accuracy = args.accuracy or "default"
+    res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
+                   power_tol=args.power_tol, progress=True)
     t_rel = prof.t_release_s if prof.t_release_s is not None else 0.0
     rest_z = prof.start.get("rest_com_height_m")  # the producer's rest state (form found), else the settled one
     rest_z = float(model["com"](x_rest[:model.nq], x_rest[model.nq:], pv)[0][2]) if rest_z is None else float(rest_z)
     m = jump_metrics(model, pv, res, rest_z, t_rel, x_rest=x_rest)
     m.update({"scenario": "torque-profile", "torque_profile": str(args.torque_profile), "fidelity": args.fidelity,
-              "mode": mode, "rtol": args.rtol, "wall_time_s": time.perf_counter() - t0,
+              "mode": mode, "accuracy": accuracy, "rtol": args.rtol, "wall_time_s": time.perf_counter() - t0,
               "profile_metrics": prof.metrics,
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
     print(f"el-tensegrity simulate: torque profile {args.torque_profile} ({len(prof.t_s)} knots, "
-          f"{prof.duration_s:.3f} s, start {prof.start['state']}; rtol {args.rtol:g})")
+          f"{prof.duration_s:.3f} s, start {prof.start['state']}; accuracy {accuracy}"
+          + (f", rtol {args.rtol:g})" if args.rtol is not None else ")"))
     pred = (prof.metrics.get("predicted") or {}).get("apex_rise_m")
     print(f"  apex rise {m['apex_rise_m'] * 100:.2f} cm" + (f" (the profile's prediction {pred * 100:.2f} cm)"
                                                            if pred is not None else "")

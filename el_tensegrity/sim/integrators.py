@@ -65,11 +65,12 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ..codegen.key import JACOBIANS
 from ..control.actuation import TorqueParameterisation
 from ..model import DISSIPATION_TERMS
 from ._cache import cached
 
-__all__ = ["integrator", "IntegratorOptions", "IntervalIntegrator", "interval_integrator", "output_fractions",
+__all__ = ["integrator", "IntegratorOptions", "ACCURACY", "IntervalIntegrator", "interval_integrator", "output_fractions",
            "model_functions_for", "METHODS", "LINEAR_SOLVERS", "MODES", "SENSITIVITY_DERIVATIVES"]
 
 MODES = ("compiled", "interpreted")
@@ -89,24 +90,48 @@ SENSITIVITY_DERIVATIVES = ("jac", "fwd", "adj")
 
 
 # ---------------------------------------------------------------------------------------------- options
+#: Named tolerance presets: ``accuracy`` → (rtol, atol), atol one number or (positions m, velocities m/s,
+#: power integrals J).  What each guarantees on the standard jump (apex, clearance, flight time against an
+#: rtol-1e-9 reference; docs/performance.md):
+#:
+#: * ``"default"`` — rtol 1e-5, atol 1e-7 m / 1e-5 m/s / 1e-5 J: apex within 1e-4 relative (measured
+#:   −2.6e-5), clearance and flight time within 5e-4, power balance ~2e-5 of the energy scale; 2.8× fewer
+#:   steps than ``"legacy"``.  The step is limited by the absolute tolerance on the velocities of the light
+#:   end nodes (contact vibration, ~450 Hz modes), which the apex does not need to nm/s.
+#: * ``"reference"`` — rtol 1e-9, atol 1e-12: the tight reference the other presets are measured against.
+#: * ``"legacy"`` — rtol 1e-6, atol 1e-9 on every state: the default before issue 8 (apex within 3e-7).
+ACCURACY = {
+    "default": (1e-5, (1e-7, 1e-5, 1e-5)),
+    "reference": (1e-9, 1e-12),
+    "legacy": (1e-6, 1e-9),
+}
+
+
 @dataclass(frozen=True)
 class IntegratorOptions:
     """Integrator settings; hashable, so they are part of the cache key.
 
-    ``rtol`` is SUNDIALS's relative tolerance; ``atol`` the absolute tolerance — one number for every state
-    (and for the power quadratures), or a triple ``(positions m, velocities m/s, power integrals J)``
-    (SUNDIALS's per-component ``abstolv``); ``max_step`` bounds the step as a fraction of a knot interval
-    (None: unbounded); ``max_num_steps`` bounds the steps per interval.
+    ``accuracy`` names a tolerance preset of :data:`ACCURACY` (``"default"``, ``"reference"``,
+    ``"legacy"``); ``rtol`` / ``atol``, when given, override the preset's.  ``rtol`` is SUNDIALS's relative
+    tolerance; ``atol`` the absolute tolerance — one number for every state (and for the power
+    quadratures), or a triple ``(positions m, velocities m/s, power integrals J)``; :attr:`tolerances`
+    gives the pair in force.  A per-component ``atol`` is realised by integrating the scaled states
+    ``x̃_i = x_i / s_i``, ``s_i = atol_i / atol_q``, with the scalar tolerance ``atol_q``: SUNDIALS's weighted
+    error norm is then exactly the per-component one, for every method and for the forward and adjoint
+    sensitivities (CasADi's ``abstolv`` covers the states only, not their sensitivities).  ``max_step`` bounds the step
+    as a fraction of a knot interval (None: unbounded); ``max_num_steps`` bounds the steps per interval.
     """
 
     mode: str = "compiled"
     method: str = "idas"
-    rtol: float = 1e-6
-    atol: float | tuple = 1e-9
+    rtol: float | None = None
+    atol: float | tuple | None = None
     linear_solver: str = "csparse"
     max_num_steps: int = 200_000
     max_step: float | None = None
     power_states: bool = True
+    accuracy: str = "default"
+    jacobian: str = "structured"
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -115,17 +140,12 @@ class IntegratorOptions:
             raise ValueError(f"method = {self.method!r} is not allowed: choose one of {sorted(METHODS)}")
         if self.linear_solver not in LINEAR_SOLVERS:
             raise ValueError(f"linear_solver = {self.linear_solver!r} is not allowed: choose one of {LINEAR_SOLVERS}")
-        object.__setattr__(self, "rtol", _positive("rtol", self.rtol))
-        if isinstance(self.atol, (tuple, list, np.ndarray)):
-            if len(self.atol) != 3:
-                raise ValueError(f"atol = {self.atol!r} is not allowed: one number or (positions, velocities, "
-                                 f"power integrals)")
-            object.__setattr__(self, "atol", tuple(_positive("atol", v) for v in self.atol))
-            if self.method != "idas":
-                raise ValueError(f"atol = {self.atol!r} (per component) is not allowed with method = "
-                                 f"{self.method!r}: SUNDIALS's per-component tolerance is used with 'idas' only")
-        else:
-            object.__setattr__(self, "atol", _positive("atol", self.atol))
+        if not isinstance(self.accuracy, str) or self.accuracy not in ACCURACY:
+            raise ValueError(f"accuracy = {self.accuracy!r} is not allowed: choose one of {tuple(ACCURACY)}")
+        if self.rtol is not None:
+            object.__setattr__(self, "rtol", _positive("rtol", self.rtol))
+        if self.atol is not None:
+            object.__setattr__(self, "atol", _atol(self.atol))
         if isinstance(self.max_num_steps, bool) or not isinstance(self.max_num_steps, (int, np.integer)) \
                 or self.max_num_steps < 1:
             raise ValueError(f"max_num_steps = {self.max_num_steps!r} is not allowed: must be an integer >= 1")
@@ -136,12 +156,30 @@ class IntegratorOptions:
             object.__setattr__(self, "max_step", float(self.max_step))
         if not isinstance(self.power_states, bool):
             raise ValueError(f"power_states = {self.power_states!r} is not allowed: must be True or False")
+        if self.jacobian not in JACOBIANS:
+            raise ValueError(f"jacobian = {self.jacobian!r} is not allowed: choose one of {JACOBIANS}")
+
+    @property
+    def tolerances(self) -> tuple:
+        """``(rtol, atol)`` in force: the explicit values where given, else the :data:`ACCURACY` preset's."""
+        rtol, atol = ACCURACY[self.accuracy]
+        return (rtol if self.rtol is None else self.rtol), (atol if self.atol is None else self.atol)
+
+    def abstol_vector(self, nq: int, n_pow: int) -> np.ndarray | None:
+        """The absolute tolerance of every state ``[q; v]`` (and ``n_pow`` power integrals), or None when
+        ``atol`` is one number."""
+        atol = self.tolerances[1]
+        if isinstance(atol, float):
+            return None
+        a_q, a_v, a_e = atol
+        return np.r_[np.full(nq, a_q), np.full(nq, a_v), np.full(n_pow, a_e)]
 
     def casadi_options(self) -> tuple[str, dict]:
         """(plugin, options) for ``casadi.integrator``."""
         plugin, extra = METHODS[self.method]
-        opts = {"abstol": self.atol if isinstance(self.atol, float) else min(self.atol),
-                "reltol": self.rtol, "max_num_steps": self.max_num_steps,
+        rtol, atol = self.tolerances
+        opts = {"abstol": atol if isinstance(atol, float) else min(atol),
+                "reltol": rtol, "max_num_steps": self.max_num_steps,
                 "show_eval_warnings": False,
                 # the Newton matrix of the sensitivity-augmented system without its second-order term: the
                 # compiled model then needs first derivatives only (convergence, not accuracy, is affected)
@@ -154,6 +192,14 @@ class IntegratorOptions:
         if not self.power_states:
             opts["quad_err_con"] = False
         return plugin, opts
+
+
+def _atol(atol):
+    if isinstance(atol, (tuple, list, np.ndarray)):
+        if len(atol) != 3:
+            raise ValueError(f"atol = {atol!r} is not allowed: one number or (positions, velocities, power integrals)")
+        return tuple(_positive("atol", v) for v in atol)
+    return _positive("atol", atol)
 
 
 def _positive(name, val) -> float:
@@ -171,9 +217,11 @@ def _options(options, kw) -> IntegratorOptions:
 
 
 # ---------------------------------------------------------------------------------------------- model functions
-def model_functions_for(model, mode: str = "compiled", names=("ode_power",), progress: bool = False) -> dict:
+def model_functions_for(model, mode: str = "compiled", names=("ode_power",), progress: bool = False,
+                        jacobian: str = "structured") -> dict:
     """The model Functions the integrators call: compiled (content-hash cached C with the derivatives of
-    :data:`SENSITIVITY_DERIVATIVES`, :func:`el_tensegrity.codegen.model_functions`) or interpreted (SX)."""
+    :data:`SENSITIVITY_DERIVATIVES`, ``jacobian`` ``"structured"`` or ``"symbolic"``,
+    :func:`el_tensegrity.codegen.model_functions`) or interpreted (SX)."""
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r} is not allowed: choose 'compiled' or 'interpreted'")
     names = tuple(names)
@@ -184,9 +232,9 @@ def model_functions_for(model, mode: str = "compiled", names=("ode_power",), pro
         from ..codegen import model_functions
 
         return model_functions(model, mode="compiled", names=list(names), progress=progress,
-                               derivatives={n: SENSITIVITY_DERIVATIVES for n in names})
+                               derivatives={n: SENSITIVITY_DERIVATIVES for n in names}, jacobian=jacobian)
 
-    return cached(model, ("model_functions", mode, names), build)
+    return cached(model, ("model_functions", mode, names, jacobian), build)
 
 
 # ---------------------------------------------------------------------------------------------- one interval
@@ -201,56 +249,76 @@ class IntervalIntegrator:
     statistics (what :func:`~el_tensegrity.sim.simulate` does).
     """
 
-    def __init__(self, model, taus: Sequence[float], options: IntegratorOptions, progress: bool = True):
+    def __init__(self, model, taus: Sequence[float], options: IntegratorOptions, progress: bool = True,
+                 knots: Sequence[float] | None = None):
         taus = tuple(float(t) for t in taus)
         if not taus or taus[-1] != 1.0 or any(b <= a for a, b in zip((0.0,) + taus[:-1], taus)):
             raise ValueError(f"interval output grid {taus} must increase strictly in (0, 1] and end at 1")
         self.taus, self.options = taus, options
+        self.knots = None if knots is None else tuple(float(k) for k in knots)
         self.nx, self.nu, self.n_p = model.nx, model.nu, model.layout.size
         self.n_pow = len(DISSIPATION_TERMS) + model.nu
-        fn = model_functions_for(model, options.mode, progress=progress)["ode_power"]
+        fn = model_functions_for(model, options.mode, progress=progress, jacobian=options.jacobian)["ode_power"]
         S = ca.SX if options.mode == "interpreted" else ca.MX  # an SX DAE inlines the interpreted model
         nx, nu, n_p = self.nx, self.nu, self.n_p
         xa = S.sym("x", nx + self.n_pow) if options.power_states else S.sym("x", nx)
-        P = S.sym("P", n_p + 2 * nu + 1)
+        n_u = 2 if self.knots is None else len(self.knots)
+        P = S.sym("P", n_p + n_u * nu + 1)
         tau = S.sym("tau")
-        pv, ua, ub, h = P[:n_p], P[n_p:n_p + nu], P[n_p + nu:n_p + 2 * nu], P[-1]
-        xdot, pw = fn(xa[:nx], ua + (ub - ua) * tau, pv)
+        pv, h = P[:n_p], P[-1]
+        Uk = ca.reshape(P[n_p:n_p + n_u * nu], nu, n_u)
+        if self.knots is None:  # linear inside the interval
+            u = Uk[:, 0] + (Uk[:, 1] - Uk[:, 0]) * tau
+        else:  # piecewise linear over the knots (fractions of the interval): hat functions of τ
+            u = ca.mtimes(Uk, _hats(self.knots, tau))
+        atolv = options.abstol_vector(model.nq, self.n_pow if options.power_states else 0)
+        # per-component tolerance by scaling (see IntegratorOptions): IDAS integrates x̃ = x / s
+        self.scale = None if atolv is None else atolv / atolv[0]
+        xs = xa if self.scale is None else xa * ca.DM(self.scale)
+        xdot, pw = fn(xs[:nx], u, pv)
         dae = {"x": xa, "p": P, "t": tau}
         if options.power_states:
             dae["ode"] = h * ca.vertcat(xdot, pw)
         else:
             dae["ode"], dae["quad"] = h * xdot, h * pw
+        if self.scale is not None:
+            dae["ode"] = dae["ode"] / ca.DM(self.scale)
         plugin, opts = options.casadi_options()
-        if not isinstance(options.atol, float):
-            a_q, a_v, a_e = options.atol
-            opts["abstolv"] = [a_q] * model.nq + [a_v] * model.nq + ([a_e] * self.n_pow if options.power_states else [])
+        if atolv is not None:
+            opts["abstol"] = float(atolv[0])
         n = len(taus)
         self.function = ca.integrator(f"interval_{options.method}_{n}", plugin, dae, 0.0, list(taus), opts)
         self._last = threading.local()  # statistics of this thread's last numeric call
 
     def symbolic(self, x, e, p, ua, ub, h):
-        """MX ``(X, E)`` at the τ-grid: states (nx × N) and power quadratures (n_pow × N, continuing from e)."""
-        par = ca.vertcat(p, ua, ub, h)
+        """MX ``(X, E)`` at the τ-grid: states (nx × N) and power quadratures (n_pow × N, continuing from e).
+        The torque: ``ua`` → ``ub`` linear, or (with ``knots``) ``ua`` the nu × K knot values (``ub`` None)."""
+        par = ca.vertcat(p, ca.vec(ua), h) if ub is None else ca.vertcat(p, ua, ub, h)
+        s = None if self.scale is None else ca.DM(self.scale)
         if self.options.power_states:
-            r = self.function(x0=ca.vertcat(x, e), p=par)
-            return r["xf"][:self.nx, :], r["xf"][self.nx:, :]
-        r = self.function(x0=x, p=par)
-        return r["xf"], ca.repmat(e, 1, len(self.taus)) + r["qf"]
+            xe = ca.vertcat(x, e)
+            xf = self.function(x0=xe if s is None else xe / s, p=par)["xf"]
+            xf = xf if s is None else xf * ca.repmat(s, 1, len(self.taus))
+            return xf[:self.nx, :], xf[self.nx:, :]
+        r = self.function(x0=x if s is None else x / s, p=par)
+        xf = r["xf"] if s is None else r["xf"] * ca.repmat(s, 1, len(self.taus))
+        return xf, ca.repmat(e, 1, len(self.taus)) + r["qf"]
 
     def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
         """Numeric ``(X, E)``: (N × nx) states and (N × n_pow) quadratures at the τ-grid; the SUNDIALS
         statistics in :attr:`stats`.  A failed integration raises ``RuntimeError`` (CasADi's message)."""
         self._last.stats = {}
-        par = np.r_[np.asarray(p, float).ravel(), np.asarray(ua, float).ravel(), np.asarray(ub, float).ravel(), h]
+        par = np.r_[np.asarray(p, float).ravel(), np.asarray(ua, float).ravel(order="F"),
+                    np.asarray(ub if ub is not None else [], float).ravel(), h]
         x = np.asarray(x, float).ravel()
         e = np.asarray(e, float).ravel()
+        s = np.ones(1) if self.scale is None else self.scale
         if self.options.power_states:
-            XE = self.function(x0=np.r_[x, e], p=par)["xf"].full().T
+            XE = self.function(x0=np.r_[x, e] / s, p=par)["xf"].full().T * s[None, :]
             X, E = XE[:, :self.nx], XE[:, self.nx:]
         else:
-            r = self.function(x0=x, p=par)
-            X, E = r["xf"].full().T, e[None, :] + r["qf"].full().T
+            r = self.function(x0=x / s, p=par)
+            X, E = r["xf"].full().T * s[None, :], e[None, :] + r["qf"].full().T
         self._last.stats = dict(self.function.stats())
         return X, E
 
@@ -265,12 +333,27 @@ class IntervalIntegrator:
         return int(self.stats.get("nsteps", 0) or 0)
 
 
+def _hats(knots, tau):
+    """The piecewise-linear hat functions of ``knots`` (0 = s_0 < … < s_{K-1} = 1) at ``tau`` (K × 1):
+    ``u(τ) = Σ_k U_k hat_k(τ)`` interpolates linearly between the knot values."""
+    K = len(knots)
+    out = []
+    for k in range(K):
+        rise = 1 if k == 0 else (tau - knots[k - 1]) / (knots[k] - knots[k - 1])
+        fall = 1 if k == K - 1 else (knots[k + 1] - tau) / (knots[k + 1] - knots[k])
+        out.append(ca.fmax(ca.fmin(rise, fall), 0))
+    return ca.vertcat(*out)
+
+
 def interval_integrator(model, taus: Sequence[float] = (1.0,), options: IntegratorOptions | None = None,
-                        *, progress: bool = True, **option_kw) -> IntervalIntegrator:
-    """The cached :class:`IntervalIntegrator` of ``model`` for the τ-grid ``taus`` and ``options``."""
+                        *, progress: bool = True, knots=None, **option_kw) -> IntervalIntegrator:
+    """The cached :class:`IntervalIntegrator` of ``model`` for the τ-grid ``taus`` and ``options``
+    (``knots``: the torque piecewise linear over these fractions of the interval instead of linear)."""
     opt = _options(options, option_kw)
     taus = tuple(float(t) for t in taus)
-    return cached(model, ("interval", taus, opt), lambda: IntervalIntegrator(model, taus, opt, progress))
+    knots = None if knots is None else tuple(float(k) for k in knots)
+    return cached(model, ("interval", taus, opt, knots),
+                  lambda: IntervalIntegrator(model, taus, opt, progress, knots))
 
 
 # ---------------------------------------------------------------------------------------------- the factory
@@ -318,7 +401,7 @@ def output_fractions(parameterisation: TorqueParameterisation, grid=None) -> np.
 
 def integrator(model, parameterisation: TorqueParameterisation | None = None, grid=None,
                options: IntegratorOptions | None = None, *, name: str | None = None, progress: bool = True,
-               **option_kw) -> ca.Function:
+               restart_at_knots: bool | None = None, **option_kw) -> ca.Function:
     """A named CasADi Function ``F(x0, u, p, T) → (x, xf, dissipated, motor_work)`` (see the module doc).
 
     Parameters
@@ -338,6 +421,15 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
         the Function's name (default ``integrate_<kind><K>``).
     progress
         show the compiler's progress if the model library has to be built first.
+    restart_at_knots
+        ``True`` (default; ``None`` means the same) — integrate each knot interval separately (one IDAS run
+        each, restarted at the knot: what a zero-order hold needs, its torque jumps there); ``False`` (a
+        piecewise linear profile only) — the whole duration in one run with the torque interpolated between
+        the knots inside the ODE (hat functions of τ: continuous; IDAS steps over the kinks of u̇ under its
+        error control).  One run saves the restarts (order 1, a tiny first step), but measured on the
+        45 ms push-off with 4 knots it is not faster (240 vs 269 ms plain, noise level) and its adjoint
+        gradient is 100× less accurate at rtol 1e-6 (4e-4 vs 4e-6 of the largest component; forward
+        sensitivities unaffected), so it is an option, not the default.
 
     Notes
     -----
@@ -351,6 +443,14 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
     nm = name or f"integrate_{par.kind}{par.n_knots}"
     if not nm.isidentifier():
         raise ValueError(f"name = {nm!r} is not allowed: must be a valid identifier (CasADi Function name)")
+    if restart_at_knots is None:
+        restart_at_knots = True
+    if not isinstance(restart_at_knots, bool):
+        raise ValueError(f"restart_at_knots = {restart_at_knots!r} is not allowed: True, False or None")
+    if not restart_at_knots and par.kind == "zoh":
+        raise ValueError("restart_at_knots = False is not allowed with a zero-order hold: its torque jumps at "
+                         "the knots, where the integration must restart")
+    single = not restart_at_knots and par.kind == "linear"
 
     def build():
         nx, nu, n_p = model.nx, model.nu, model.layout.size
@@ -361,6 +461,12 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
         T = ca.MX.sym("T")
         x, e = x0, ca.MX.zeros(n_d + nu)
         xs, es = [], []
+        if single:
+            fr = output_fractions(par, g)
+            I = interval_integrator(model, tuple(fr), opt, progress=progress, knots=par.knots)
+            X, E = I.symbolic(x, e, p, U, None, T)
+            return ca.Function(nm, [x0, U, p, T], [X, X[:, -1], E[:n_d, :], E[n_d:, :]],
+                               ["x0", "u", "p", "T"], ["x", "xf", "dissipated", "motor_work"])
         for sa, sb, ka, kb, taus, rep, _ in _interval_grids(par, g):
             I = interval_integrator(model, taus, opt, progress=progress)
             X, E = I.symbolic(x, e, p, U[:, ka], U[:, kb], (sb - sa) * T)
@@ -373,4 +479,4 @@ def integrator(model, parameterisation: TorqueParameterisation | None = None, gr
         return ca.Function(nm, [x0, U, p, T], [Xo, x, Eo[:n_d, :], Eo[n_d:, :]],
                            ["x0", "u", "p", "T"], ["x", "xf", "dissipated", "motor_work"])
 
-    return cached(model, ("integrator", par, g, opt, nm), build)
+    return cached(model, ("integrator", par, g, opt, nm, single), build)
