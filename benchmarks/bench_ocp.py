@@ -76,7 +76,7 @@ def run(quick: bool) -> list[dict]:
     vals["joint_stiffness"] = vals["joint_stiffness"] * 1.02
     ocp.set_parameters(model.layout.pack(vals))
     t0 = time.perf_counter()
-    sol = solve_nlp(tr.nlp, ocp.par, z_opt, max_iter=15, progress=False)
+    sol = solve_nlp(tr.nlp, ocp.par, z_opt, solver="scipy-slsqp", max_iter=15, progress=False)
     out.append({"name": "ocp_solve_s[release,single,warm]", "value": time.perf_counter() - t0, "unit": "s",
                 "iterations": sol.iterations, "status": sol.status, "objective_m": -sol.f, "target": 5.0,
                 "load": _load()})
