@@ -16,6 +16,12 @@ and written as a GIF by Pillow (the default; Pillow comes with matplotlib) with 
 or as an MP4 by matplotlib's ffmpeg writer (when ``ffmpeg`` is on the PATH), atomically.  Playback: ``fps`` frames per second at
 ``speed`` × real time (default a quarter: the 35 ms push-off of the standard jump then spans 3 frames, under
 one at real time).
+
+A **multi-jump run** (:meth:`MultiJumpResult.trajectory() <el_tensegrity.scenarios.MultiJumpResult.trajectory>`,
+its saved NPZ, ``protocol.kind == "multi-jump"``) renders the same way over the whole run by default, with
+the jump number and mode at each frame; its torque panel shows every leg that was actuated in any jump.
+``max_frames`` caps the frame count of a long run by raising the playback speed (the effective speed is
+returned and shown on the clock line): 60 s of rolling at real time and 20 fps would be 1200 frames.
 """
 
 from __future__ import annotations
@@ -29,10 +35,13 @@ import numpy as np
 from .plotting import LEG_STYLES
 
 __all__ = ["ANIMATION_SUFFIXES", "animate", "still_frames", "frame_times", "check_animation_path",
-           "ffmpeg_available"]
+           "ffmpeg_available", "is_multi_jump", "MAX_FRAMES"]
 
 #: Animation formats by suffix.
 ANIMATION_SUFFIXES = (".gif", ".mp4")
+
+#: Default cap on the frames of one animation (30 s of video at 20 fps; a standard jump needs 89).
+MAX_FRAMES = 600
 
 def ffmpeg_available() -> bool:
     """True when matplotlib can write MP4 (an ``ffmpeg`` executable on the PATH)."""
@@ -52,13 +61,22 @@ def check_animation_path(path) -> str:
     return "pillow" if suf == ".gif" else "ffmpeg"
 
 
-def frame_times(traj, fps: float = 20.0, speed: float = 0.25, window=None) -> np.ndarray:
+def is_multi_jump(traj) -> bool:
+    """True for the trajectory of a whole multi-jump run."""
+    return traj.meta.get("protocol", {}).get("kind") == "multi-jump"
+
+
+def frame_times(traj, fps: float = 20.0, speed: float = 0.25, window=None, max_frames: int | None = None) -> np.ndarray:
     """Simulated times (s) of the frames: every ``speed / fps`` s over ``window`` = ``(t_a, t_b)``
     (default: from 0.1 s before the release to the end of the run; the whole run when it starts at the
-    release)."""
+    release or is a multi-jump run).  With ``max_frames``, a window that would need more frames is covered
+    by ``max_frames`` equally spaced ones (a faster playback: ``speed = (t_b − t_a) fps / (max_frames − 1)``)."""
     for name, v in (("fps", fps), ("speed", speed)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ValueError(f"{name} = {v!r} is not allowed: must be a finite number > 0")
+    if max_frames is not None and (isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer))
+                                   or max_frames < 2):
+        raise ValueError(f"max_frames = {max_frames!r} is not allowed: must be an integer >= 2 (or None)")
     t = np.asarray(traj.t, float)
     if window is None:
         t_rel = float(traj.meta.get("protocol", {}).get("release_time_s", t[0]) or t[0])
@@ -67,6 +85,8 @@ def frame_times(traj, fps: float = 20.0, speed: float = 0.25, window=None) -> np
     if not (math.isfinite(ta) and math.isfinite(tb) and t[0] <= ta < tb <= t[-1] + 1e-12):
         raise ValueError(f"window = {window!r} is not allowed: need t_a < t_b inside the run [{t[0]:g}, {t[-1]:g}] s")
     n = int(math.floor((tb - ta) / (speed / fps) + 1e-9)) + 1
+    if max_frames is not None and n > max_frames:
+        return np.linspace(ta, tb, int(max_frames))
     return ta + np.arange(n) * (speed / fps)
 
 
@@ -138,7 +158,7 @@ class _Scene:
         self.title = ax.set_title("", fontsize=9) if title else None
         u = np.asarray(traj.u, float)
         self.umax = float(np.max(np.abs(u))) if u.size and np.max(np.abs(u)) > 0 else 1.0
-        self.clock, self.speed = None, None
+        self.clock, self.speed, self.caption = None, None, None
         if colorbar:
             self.add_colorbar(fig, None, ax=ax)
             ax.legend(loc="upper left", fontsize=6.5, ncol=2, frameon=False)
@@ -186,6 +206,8 @@ class _Scene:
         self.com_dot.set_data_3d([G[0]], [G[1]], [G[2]])
         past = t <= tf
         C = np.asarray(traj.com)[past]
+        if len(C) > 2000:  # a long run: thin the drawn path (sub-millimetre detail at this scale), keep its end
+            C = np.concatenate([C[::len(C) // 1000], C[-1:]])
         self.com_path.set_data_3d(C[:, 0], C[:, 1], C[:, 2])
         for i, txt in enumerate(self.node_text):
             txt.set_position_3d(X[i] + 0.012)
@@ -193,6 +215,8 @@ class _Scene:
             zmin = min(X[:, 2].min(), J[:, 2].min() if J.size else np.inf)
             phase = "flight" if zmin > 0 else "stance"
             text = f"t = {tf:.3f} s · {phase} · COM height {G[2] * 100:.1f} cm"
+            if self.caption is not None:
+                text += self.caption(tf)
             if self.clock is not None:
                 self.clock.set_text(text + f" · playback {self.speed:g}× real time")
             else:
@@ -274,19 +298,22 @@ def _write_gif(fig, draw, times, path, fps, bar):
 
 
 def animate(traj, path, *, fps: float = 20.0, speed: float = 0.25, window=None, size=(8.0, 6.4),
-            dpi: int = 100, progress: bool = True, labels: bool = True) -> dict:
-    """Render the jump ``traj`` to ``path`` (.gif, or .mp4 with ffmpeg), atomically.
+            dpi: int = 100, progress: bool = True, labels: bool = True, max_frames: int | None = MAX_FRAMES) -> dict:
+    """Render the jump or multi-jump run ``traj`` to ``path`` (.gif, or .mp4 with ffmpeg), atomically.
 
     ``fps`` frames per second of video, ``speed`` simulated seconds per video second, ``window`` the
-    simulated time span (see :func:`frame_times`), ``size`` (inches) × ``dpi`` the frame size in pixels.
-    Returns ``{"path", "frames", "size_px", "writer", "fps", "speed", "window_s"}``."""
+    simulated time span, ``max_frames`` the cap on the frame count (see :func:`frame_times`), ``size``
+    (inches) × ``dpi`` the frame size in pixels.  Returns ``{"path", "frames", "size_px", "writer", "fps",
+    "speed", "window_s"}`` with the effective ``speed``."""
     import matplotlib.animation as manim
 
     from .io import atomic_path
     from .progress import progress_bar
 
     writer_name = check_animation_path(path)
-    times = frame_times(traj, fps, speed, window)
+    times = frame_times(traj, fps, speed, window, max_frames)
+    if len(times) > 1:
+        speed = float((times[1] - times[0]) * fps)
     fig = _figure(size, dpi)
     ax = fig.add_axes((0.02, 0.27, 0.84, 0.70), projection="3d")
     scene = _Scene(fig, ax, traj, times, labels=labels, colorbar=False, title=False, zoom=1.08)
@@ -294,11 +321,14 @@ def animate(traj, path, *, fps: float = 20.0, speed: float = 0.25, window=None, 
     fig.legend(handles=scene.legs + [scene.com_dot], loc="upper left", bbox_to_anchor=(0.005, 0.93), fontsize=7,
                frameon=False)
     panel = _TorquePanel(fig.add_axes((0.09, 0.065, 0.88, 0.17)), traj, times)
-    m = traj.metrics
-    head = "el_tensegrity jump"
-    if m.get("took_off"):
-        head += (f" · apex rise {m['apex_rise_m'] * 100:.1f} cm · clearance {m['clearance_m'] * 100:.1f} cm"
-                 + (f" · flight {m['flight_time_s']:.3f} s" if m.get("flight_time_s") else ""))
+    if is_multi_jump(traj):
+        head, scene.caption = _multi_jump_header(traj.meta)
+    else:
+        m = traj.metrics
+        head = "el_tensegrity jump"
+        if m.get("took_off"):
+            head += (f" · apex rise {m['apex_rise_m'] * 100:.1f} cm · clearance {m['clearance_m'] * 100:.1f} cm"
+                     + (f" · flight {m['flight_time_s']:.3f} s" if m.get("flight_time_s") else ""))
     fig.text(0.01, 0.985, head, fontsize=8.5, va="top", weight="bold")
     clock = fig.text(0.01, 0.955, "", fontsize=8.5, va="top")
     scene.clock = clock
@@ -321,6 +351,27 @@ def animate(traj, path, *, fps: float = 20.0, speed: float = 0.25, window=None, 
     w, h = fig.canvas.get_width_height()
     return {"path": str(path), "frames": int(len(times)), "size_px": [int(w), int(h)], "writer": writer_name,
             "fps": float(fps), "speed": float(speed), "window_s": [float(times[0]), float(times[-1])]}
+
+
+def _multi_jump_header(meta):
+    """Title of a multi-jump animation and the per-frame caption (the jump under way, its mode and legs)."""
+    jumps = meta.get("jumps") or []
+    modes = meta.get("modes") or {}
+    head = (f"el_tensegrity multi-jump run · {meta.get('n_jumps', len(jumps))} jumps "
+            f"({modes.get('two-leg', 0)} two-legged, {modes.get('one-leg', 0)} one-legged)")
+    if meta.get("travel_m") is not None:
+        head += f" · travel {meta['travel_m'] * 100:.0f} cm rest to rest"
+    starts = np.array([j["t_s"] for j in jumps], float)
+
+    def caption(tf):
+        k = int(np.searchsorted(starts, tf + 1e-12, side="right"))  # jumps decided by tf
+        if k == 0:
+            return " · at rest, before jump 1"
+        j = jumps[k - 1]
+        legs = " ".join(j.get("leg_labels") or [])
+        return f" · jump {k}: {j['mode']} (legs {legs})"
+
+    return head, caption
 
 
 def still_frames(traj, path, times=None, *, n: int = 5, size_per_frame=(3.2, 3.6), dpi: int = 110,

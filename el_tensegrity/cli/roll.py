@@ -1,4 +1,9 @@
-"""``el-tensegrity roll``: the decision-and-actuation controller jumping and rolling for N jumps or S seconds."""
+"""``el-tensegrity roll``: the decision-and-actuation controller jumping and rolling for N jumps or S seconds.
+
+Prints one row per jump (its face, mode, legs, torque and the one-flight figures of ``el-tensegrity jump``);
+``--out DIR`` writes the JSON summary, the trajectory NPZ (``el-tensegrity animate DIR/multijump.npz``
+renders it) and the top-view PNG; ``--animation run.gif`` renders the whole run (at real time by default,
+at most 600 frames: a longer run plays faster).  Output paths are checked before the run."""
 
 from __future__ import annotations
 
@@ -6,10 +11,11 @@ import math
 
 from ._checks import check, report, summary_line
 from ._common import add_params_arguments, load_params
+from ._outputs import check_output_dir, check_output_file
 
 NAME = "roll"
 HELP = ("multi-jump run with the report's decision-and-actuation controller (sec. 4.4): per-jump table, "
-        "JSON, trajectory NPZ, top-view PNG")
+        "JSON, trajectory NPZ, top-view PNG, animation of the whole run")
 
 
 def add_arguments(ap) -> None:
@@ -43,6 +49,11 @@ def add_arguments(ap) -> None:
     ap.add_argument("--out", metavar="DIR", default=None, help="write multijump.json, multijump.npz and "
                     "multijump_path.png there")
     ap.add_argument("--no-plot", action="store_true", help="do not write the top-view PNG")
+    ap.add_argument("--animation", metavar="PATH", help="animation of the whole run: .gif, or .mp4 when ffmpeg is "
+                    "installed")
+    ap.add_argument("--animation-speed", type=float, default=1.0,
+                    help="playback speed, simulated s per video s (default 1 = real time; raised to keep a long "
+                    "run within 600 frames)")
 
 
 def _fmt(v, scale=1.0, spec=".1f", none="–"):
@@ -63,6 +74,7 @@ def print_table(summary, out=print) -> None:
 
 
 def run(args) -> int:
+    from ..animation import MAX_FRAMES, animate, check_animation_path
     from ..model import build_model
     from ..scenarios.imperfect import imperfect_parameters
     from ..scenarios.multijump import multi_jump
@@ -72,6 +84,13 @@ def run(args) -> int:
         raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
     if not (math.isfinite(args.power_tol) and args.power_tol > 0):
         raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be a finite number > 0")
+    if not (math.isfinite(args.animation_speed) and args.animation_speed > 0):
+        raise ValueError(f"--animation-speed = {args.animation_speed} is not allowed: must be a finite number > 0")
+    out_dir = check_output_dir(args.out, "--out") if args.out else None
+    anim = None
+    if args.animation:
+        anim = check_output_file(args.animation, "--animation", (".gif", ".mp4"))
+        check_animation_path(anim)
     jumps, seconds = args.jumps, args.seconds
     if jumps is None and seconds is None:
         jumps = 3
@@ -109,8 +128,12 @@ def run(args) -> int:
     print(f"  power balance {s['power_balance_residual_J']:.2e} J ({rel:.1e} of the energy scale); "
           f"{s['n_steps']} steps in {s['n_segments']} segments; wall {s['wall_time_s']:.1f} s")
     print(summary_line(s["checks"]))
-    if args.out:
-        files = run_.save(args.out, plot=not args.no_plot, extra={"checks": s["checks"]})
+    if out_dir is not None:
+        files = run_.save(out_dir, plot=not args.no_plot, extra={"checks": s["checks"]})
         for f in files.values():
             print(f"  wrote {f}")
+    if anim is not None:
+        info = animate(run_.trajectory(), anim, speed=args.animation_speed, max_frames=MAX_FRAMES, progress=True)
+        print(f"  wrote {anim} ({info['frames']} frames, {info['size_px'][0]}×{info['size_px'][1]} px, "
+              f"{info['speed']:.3g}× real time)")
     return report(NAME, s["checks"])

@@ -127,11 +127,14 @@ def jump_actuation(model, face=DEFAULT_FACE, torque: float | None = None, ramp: 
         raise ValueError("jump_actuation: give the torque (N·m) or the parameter vector p (its motor_torque)")
     else:
         check_torque(torque)
-    U = np.zeros((4, model.nu))
-    for k in (_pair(model, face) if legs is None else legs):
-        U[1:3, k] = torque
     t_rel = ramp + hold
-    return PiecewiseLinear([0.0, ramp, t_rel, t_rel], U), t_rel
+    # knots 0, ramp, release (the torque's last value), release (0); without a hold the end of the ramp is
+    # the release: one knot less (a table allows two knots at one time, one jump)
+    times = [0.0, ramp, t_rel, t_rel] if hold > 0 else [0.0, ramp, ramp]
+    U = np.zeros((len(times), model.nu))
+    for k in (_pair(model, face) if legs is None else legs):
+        U[1:-1, k] = torque
+    return PiecewiseLinear(times, U), t_rel
 
 
 def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float | None, t_release: float, *,

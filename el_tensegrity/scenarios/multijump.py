@@ -20,10 +20,18 @@ balance ``r(t) = E(t) − E(0) + D(t) − W(t)`` holds over the whole run (:attr
 
 The run ends after ``duration`` s, or — with ``jumps=N`` — when the robot is static after its N-th jump
 (``duration`` then caps the run, default 10 s per jump).  Per jump (:attr:`MultiJumpResult.jumps`, from
-:func:`jump_figures`): where it stood (face, kind), the mode and legs, the torque, the release times, the
-apex rise and clearance of its first flight, the flight time, the horizontal COM distance to the landing and
-to where it came to rest, the heading, the motor work and what every mechanism dissipated, and the face it
-came to rest on (and whether that is an open face, from which it can jump again).
+:func:`jump_figures`): where it stood (face, kind), the mode and legs, the torque, the release times, and the
+figures of :func:`el_tensegrity.scenarios.metrics.jump_metrics` for the window from its decision to the next
+decision — the same definitions as ``el-tensegrity jump`` (the one-flight rule: apex rise above the
+pre-jump rest, clearance, flight time, take-off velocity, distances at the apex and at touch-down, landing
+heading, stored energy, efficiency, the energy budgets, bounces and later hops) — plus the horizontal COM
+distance and heading from rest to rest, and the face it came to rest on (and whether that is an open face,
+from which it can jump again).
+
+:meth:`MultiJumpResult.trajectory` is the whole run as a
+:class:`~el_tensegrity.scenarios.JumpTrajectory` (joint positions, cable tensions and slackness, the
+topology): :meth:`MultiJumpResult.save` writes it as the NPZ that ``el-tensegrity animate`` renders, and
+:func:`el_tensegrity.animation.animate` renders it directly (``el-tensegrity roll --animation run.gif``).
 """
 
 from __future__ import annotations
@@ -42,13 +50,11 @@ from ..model import DISSIPATION_TERMS
 from ..progress import progress_bar
 from ..sim.simulate import PowerBalanceWarning, simulate
 from ..topology import DEFAULT_FACE
+from .jump import JumpTrajectory, save_trajectory
 from .jumps import rest_state
+from .metrics import HEADING_MIN_M, MIN_FLIGHT_S, jump_metrics
 
-__all__ = ["multi_jump", "MultiJumpResult", "jump_figures", "flights", "MIN_FLIGHT_S"]
-
-#: A flight shorter than this (s) is a bounce, not the jump's flight (contact chatter at the push-off and on
-#: landing lasts a few ms; a COM rise of 1 cm is airborne for 90 ms) — the jump metrics' one-flight rule.
-MIN_FLIGHT_S = 0.010
+__all__ = ["multi_jump", "MultiJumpResult", "jump_figures", "MIN_FLIGHT_S"]
 
 
 @dataclass
@@ -64,6 +70,7 @@ class MultiJumpResult:
     com_vel: np.ndarray
     joint_angles: np.ndarray
     cable_tension: np.ndarray
+    cable_taut: np.ndarray
     energy: dict
     dissipated: dict
     motor_work: np.ndarray
@@ -73,6 +80,10 @@ class MultiJumpResult:
     final: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    #: joint positions (N × n_legs × 3, m) and the topology's drawing data (legs, bars, cables, n_end,
+    #: labels) — what :meth:`trajectory` needs to draw the run without the model
+    joints: np.ndarray | None = None
+    geometry: dict = field(default_factory=dict)
 
     @property
     def q(self) -> np.ndarray:
@@ -118,19 +129,33 @@ class MultiJumpResult:
             "energy_dissipated_J": {k: float(v[-1]) for k, v in self.dissipated.items()},
             "motor_work_J": float(self.motor_work[-1].sum()), **self.stats})
 
+    def trajectory(self) -> JumpTrajectory:
+        """The whole run as a :class:`~el_tensegrity.scenarios.JumpTrajectory` (what plots and animations
+        need, without the model); ``meta`` is :meth:`summary` with ``protocol.kind = "multi-jump"``."""
+        g = self.geometry
+        if self.joints is None or not g:
+            raise ValueError("this MultiJumpResult has no joint positions or topology (geometry): make it with "
+                             "multi_jump, which records them")
+        meta = {**self.summary(), "metrics": {},
+                "protocol": {"kind": "multi-jump", "release_time_s": None,
+                             "release_times_s": [list(d.release) for d in self.decisions]}}
+        return JumpTrajectory(
+            t=self.t, q=self.q, v=self.v, u=self.u, com=self.com, com_vel=self.com_vel,
+            joint_angles=self.joint_angles, joints=self.joints, cable_tension=self.cable_tension,
+            cable_taut=self.cable_taut, energy=dict(self.energy), dissipated=dict(self.dissipated),
+            motor_work=self.motor_work, power_residual=self.power_residual, legs=g["legs"], bars=g["bars"],
+            cables=g["cables"], n_end=g["n_end"], node_labels=g["node_labels"], leg_labels=g["leg_labels"],
+            events=[{k: e[k] for k in ("kind", "t", "com_z")} for e in self.events], meta=jsonable(meta))
+
     def save(self, out_dir, stem: str = "multijump", *, plot: bool = True, extra: dict | None = None) -> dict:
-        """Write ``<stem>.json`` (summary), ``<stem>.npz`` (time, q, v, u, COM, energies, dissipation, motor
-        work) and ``<stem>_path.png`` (top view) into ``out_dir``, each atomically; ``extra`` is merged into
-        the JSON."""
+        """Write ``<stem>.json`` (summary), ``<stem>.npz`` (the :meth:`trajectory`: time, q, v, u, COM,
+        joints, cable tensions, energies, dissipation, motor work, power residual — what
+        ``el-tensegrity animate`` renders) and ``<stem>_path.png`` (top view) into ``out_dir``, each
+        atomically; ``extra`` is merged into the JSON."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        files = {"json": str(out / f"{stem}.json"), "npz": str(out / f"{stem}.npz")}
-        with atomic_path(files["npz"]) as tmp:
-            np.savez_compressed(tmp, t=self.t, q=self.q, v=self.v, u=self.u, com=self.com, com_vel=self.com_vel,
-                                joint_angles=self.joint_angles, cable_tension=self.cable_tension,
-                                motor_work=self.motor_work, power_residual=self.power_residual,
-                                **{f"energy_{k}": v for k, v in self.energy.items()},
-                                **{f"dissipated_{k}": v for k, v in self.dissipated.items()})
+        files = {"json": str(out / f"{stem}.json"), "trajectory_npz": str(out / f"{stem}.npz")}
+        save_trajectory(self.trajectory(), files["trajectory_npz"])
         if plot:
             # Deferred, call-time use of the plotting layer (this module never imports matplotlib).
             import el_tensegrity.plotting_runs as plotting_runs
@@ -141,64 +166,33 @@ class MultiJumpResult:
 
 
 # ------------------------------------------------------------------------------------------------ metrics
-def flights(t, zmin, t_from, t_to, min_flight=MIN_FLIGHT_S):
-    """(start, end) sample-index pairs of the intervals in [t_from, t_to] in which every node is above the
-    ground (``zmin > 0``, the lowest node height per sample), at least ``min_flight`` s long: the flights,
-    without the contact bounces of a landing."""
-    sel = (t >= t_from) & (t <= t_to)
-    air = (zmin > 0) & sel
-    out, k, n = [], 0, t.size
-    while k < n:
-        if air[k]:
-            j = k
-            while j + 1 < n and air[j + 1]:
-                j += 1
-            if t[j] - t[k] >= min_flight:
-                out.append((k, j))
-            k = j + 1
-        else:
-            k += 1
-    return out
+def jump_figures(run: MultiJumpResult, i: int, topology, *, gravity: float, mass_kg: float,
+                 min_flight: float = MIN_FLIGHT_S, landing=None) -> dict:
+    """Figures of jump ``i`` of ``run`` (heights and distances in m, times in s, energies in J).
 
-
-def jump_figures(run: MultiJumpResult, i: int, topology, *, min_flight: float = MIN_FLIGHT_S,
-                 landing=None) -> dict:
-    """Figures of jump ``i`` of ``run`` (heights and distances in m, times in s, energies in J): from its
-    decision to the next decision (or the end of the run).  ``landing``: the support face
-    (:class:`~el_tensegrity.control.SupportFace`) where it came to rest, if it did.
-
-    This is the one place where the per-jump metrics of a multi-jump run are computed."""
+    The window is from its decision (the robot at rest: the origin of distances and budgets, the rest COM
+    height and rest energies) to the next decision or the end of the run; the flight is searched after its
+    first release.  Every flight figure is :func:`el_tensegrity.scenarios.metrics.jump_metrics` of that
+    window (``gravity`` in m/s², ``mass_kg`` the robot's mass), the definitions of ``el-tensegrity jump``;
+    ``events`` are those of the window.  Added: ``released`` (the first release lies inside the run),
+    ``distance_m`` and ``rest_heading_deg`` (COM from rest to rest, or to the end of the run), and with
+    ``landing`` — the support face (:class:`~el_tensegrity.control.SupportFace`) where it came to rest —
+    that face, its kind and whether the robot can jump again from it."""
     d = run.decisions[i]
     t = run.t
-    t_next = run.decisions[i + 1].t if i + 1 < len(run.decisions) else t[-1]
-    k0 = int(np.searchsorted(t, d.t))
-    k1 = int(np.searchsorted(t, t_next, side="right")) - 1
-    zmin = run.q[:, 2::3].min(axis=1)
-    com = run.com
+    t_next = run.decisions[i + 1].t if i + 1 < len(run.decisions) else float(t[-1])
+    k0 = int(np.searchsorted(t, d.t - 1e-12))
+    k1 = int(np.searchsorted(t, t_next + 1e-12)) - 1
     t_rel = min(d.release)
-    fl = flights(t, zmin, t_rel, t_next, min_flight)
-    rest_z = float(com[k0, 2])
-    rec = {"jump": i + 1, **d.summary(topology), "rest_com_height_m": rest_z, "took_off": bool(fl)}
-    if fl:
-        a, b = fl[0]
-        landed = b + 1 < t.size and zmin[b + 1] <= 0  # False: still in the air at the end of the run
-        ka = a + int(np.argmax(com[a:b + 1, 2]))
-        rec.update({"take_off_s": float(t[a]), "touch_down_s": float(t[b]) if landed else None,
-                    "flight_time_s": float(t[b] - t[a]) if landed else None,
-                    "apex_com_height_m": float(com[ka, 2]), "apex_rise_m": float(com[ka, 2] - rest_z),
-                    "clearance_m": float(zmin[a:b + 1].max()),
-                    "distance_landing_m": float(np.linalg.norm(com[b, :2] - com[k0, :2])) if landed else None,
-                    "bounces": len(fl) - 1})
-    else:
-        rec.update({"take_off_s": None, "touch_down_s": None, "flight_time_s": 0.0,
-                    "apex_com_height_m": float(com[k0:k1 + 1, 2].max()),
-                    "apex_rise_m": float(com[k0:k1 + 1, 2].max() - rest_z), "clearance_m": 0.0,
-                    "distance_landing_m": None, "bounces": 0})
-    disp = com[k1, :2] - com[k0, :2]
-    rec["distance_m"] = float(np.linalg.norm(disp))
-    rec["heading_deg"] = float(math.degrees(math.atan2(disp[1], disp[0])))
-    rec["motor_work_J"] = float(run.motor_work[k1].sum() - run.motor_work[k0].sum())
-    rec["dissipated_J"] = {k: float(v[k1] - v[k0]) for k, v in run.dissipated.items()}
+    released = t_rel <= t_next + 1e-12
+    m = jump_metrics(run, gravity=gravity, mass_kg=mass_kg, t_release=min(t_rel, t_next), t_start=d.t,
+                     t_end=t_next, min_flight=min_flight)
+    m["events"] = [e for e in m["events"] if d.t - 1e-12 <= e["t_s"] <= t_next + 1e-12]
+    rec = {"jump": i + 1, **d.summary(topology), **m, "released": bool(released)}
+    disp = run.com[k1, :2] - run.com[k0, :2]
+    dist = float(np.linalg.norm(disp))
+    rec["distance_m"] = dist
+    rec["rest_heading_deg"] = float(math.degrees(math.atan2(disp[1], disp[0]))) if dist > HEADING_MIN_M else None
     if landing is not None:
         rec["landing_face"] = list(landing.face)
         rec["landing_face_labels"] = [topology.short_node_labels[n] for n in landing.face]
@@ -212,7 +206,7 @@ def jump_figures(run: MultiJumpResult, i: int, topology, *, min_flight: float = 
 
 
 # ------------------------------------------------------------------------------------------------ the run
-_KEEP = ("com", "com_vel", "joint_angles", "cable_tension")
+_KEEP = ("com", "com_vel", "joint_angles", "cable_tension", "cable_taut")
 
 
 class _Stitcher:
@@ -256,7 +250,7 @@ class _Stitcher:
         cat = {k: np.concatenate(v) for k, v in self.parts.items()}
         return MultiJumpResult(
             t=cat["t"], x=cat["x"], u=cat["u"], nq=nq, com=cat["com"], com_vel=cat["com_vel"],
-            joint_angles=cat["joint_angles"], cable_tension=cat["cable_tension"],
+            joint_angles=cat["joint_angles"], cable_tension=cat["cable_tension"], cable_taut=cat["cable_taut"],
             energy={k: np.concatenate(v) for k, v in self.energy.items()},
             dissipated={k: np.concatenate(v) for k, v in self.diss.items()}, motor_work=cat["motor_work"],
             events=[{k: v for k, v in e.items() if k != "x"} for e in self.events], decisions=list(decisions))
@@ -353,7 +347,19 @@ def multi_jump(model, params, *, jumps: int | None = None, duration: float | Non
     if final_face is not None and run.n_jumps and (run.n_jumps - 1) not in landings \
             and run.decisions[-1].t_end < run.t[-1]:
         landings[run.n_jumps - 1] = final_face
-    run.jumps = [jump_figures(run, i, top, landing=landings.get(i)) for i in range(run.n_jumps)]
+    N = run.t.size
+    if top.n_legs:
+        J = model["joint_positions"].map(N)(run.q.T, p.reshape(-1, 1)).full()
+        run.joints = J.reshape(top.n_legs, N, 3).transpose(1, 0, 2)
+    else:
+        run.joints = np.zeros((N, 0, 3))
+    run.geometry = {"legs": np.array(top.legs, int).reshape(-1, 2), "bars": np.array(top.bars, int).reshape(-1, 2),
+                    "cables": np.array(top.cables, int).reshape(-1, 2), "n_end": model.n_end,
+                    "node_labels": tuple(top.short_node_labels), "leg_labels": tuple(top.leg_labels)}
+    gravity = float(model.layout.unpack(p)["gravity"][0])
+    mass = float(model["com"](run.q[0], run.v[0], p)[2])
+    run.jumps = [jump_figures(run, i, top, gravity=gravity, mass_kg=mass, landing=landings.get(i))
+                 for i in range(run.n_jumps)]
     fin = final_face
     run.final = {"t_s": float(run.t[-1]), "stop_reason": stop_reason, "com_m": run.com[-1].tolist(),
                  "at_rest": fin is not None,
@@ -361,6 +367,7 @@ def multi_jump(model, params, *, jumps: int | None = None, duration: float | Non
                  "face_labels": None if fin is None else [top.short_node_labels[i] for i in fin.face]}
     run.options = {"jumps": jumps, "duration_s": float(duration), "check_interval_s": check_interval,
                    "mode": mode, "rtol": rtol, "atol": atol, "dt_out_s": dt_out, "start_face": list(face),
+                   "fidelity": model.fidelity, "mass_kg": mass, "gravity_m_s2": gravity,
                    **ctrl.options()}
     rel = run.power_balance_relative
     if not np.isfinite(rel) or rel > power_tol:

@@ -33,12 +33,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..control.actuation import PiecewiseLinear
 from ..model import FIDELITIES, check_option
 from ..model.dissipation import DAMPING_PARAMETERS, STRUCTURAL_DAMPING
 from ..params import Params, damping_from_ratio, preset
 from ..scenarios.jumps import jump_actuation, jump_metrics, rest_state
-from ..scenarios.multijump import flights
 from ..sim.simulate import simulate
 from ..topology import DEFAULT_FACE
 
@@ -98,12 +96,7 @@ class JumpSpec:
         # the equilibrium does not depend on damping: settle with the preset's structural damping (the rest
         # state's settle multiplies it by 10; a heavily overdamped design would creep for many seconds)
         x0 = rest_state(model, _settle_vector(model, p), self.face)
-        if self.hold > 0:
-            act, t_rel = jump_actuation(model, self.face, tau, self.ramp, self.hold)
-        else:  # ramp, then release at once (report sec. 4.4)
-            U = np.zeros((3, model.nu))
-            U[1, list(model.topology.jumping_pair(self.face))] = tau
-            act, t_rel = PiecewiseLinear([0.0, self.ramp, self.ramp], U), self.ramp
+        act, t_rel = jump_actuation(model, self.face, tau, self.ramp, self.hold)  # hold 0: report sec. 4.4
         res = simulate(model, p, x0, act, (0.0, t_rel + self.after_release), rtol=self.rtol, atol=self.atol)
         return jump_record(model, p, res, t_rel, {"torque_Nm": tau, "wall_time_s": time.perf_counter() - t0})
 
@@ -123,43 +116,39 @@ def _settle_vector(model, p):
 
 
 def jump_record(model, p, res, t_release: float, extra: dict | None = None) -> dict:
-    """The figures of one jump (module docstring) from its :class:`~el_tensegrity.sim.SimulationResult`.
+    """The figures of one jump (module docstring) from its :class:`~el_tensegrity.sim.SimulationResult`, as a
+    flat record for sweep tables.
 
-    Flight, clearance, apex and landing are those of the first flight after the release that lasts at
-    least :data:`~el_tensegrity.scenarios.multijump.MIN_FLIGHT_S` (contact bounces are not the jump)."""
-    rest_z = float(res.com[0, 2])
-    m = jump_metrics(model, p, res, rest_z, t_release)
+    Apex, clearance, flight, distances, take-off velocity, the stored energy ``U`` (torsion + cables, eq
+    2.15–2.17) and the efficiency are those of :func:`el_tensegrity.scenarios.metrics.jump_metrics` — the
+    definitions of ``el-tensegrity jump`` (the one-flight rule) — from the first sample (the robot at rest).
+    Added for the energy analysis: ``potential_rise_J`` (the rise of every potential term up to the release:
+    what the motors stored less what was dissipated, gravity and contact included), the kinetic energy at
+    the take-off (total and the COM's) and what each mechanism dissipated from the release to the take-off.
+    Unlanded flights and missing take-offs give NaN (not None) so the record stays numeric."""
+    m = jump_metrics(model, p, res, None, t_release)
     k_rel = int(np.searchsorted(res.t, t_release))
     V = res.energy["total"] - res.energy["kinetic"]
-    U = float(V[k_rel] - V[0])  # every potential term: what the motors stored (less what was dissipated)
-    mass = float(model.functions["com"](res.q[0], res.v[0], p)[2])
-    g = float(p[model.layout.slice("gravity")][0])
-    zmin = res.q[:, 2::3].min(axis=1)
-    fl = flights(res.t, zmin, t_release, res.t[-1])
-    rec = {"rest_com_height_m": rest_z, "took_off": bool(fl), "power_balance_relative": m["power_balance_relative"],
-           "motor_work_J": m["motor_work_J"], "n_steps": m["n_steps"], "stored_energy_J": U}
-    if fl:
-        a, b = fl[0]
-        landed = b + 1 < res.t.size
-        ka = a + int(np.argmax(res.com[a:b + 1, 2]))
-        # the apex inside the flight: the located apex event when it falls there, else the sampled maximum
-        ap = [e for e in res.events if e["kind"] == "apex" and res.t[a] <= e["t"] <= res.t[b]]
-        apex = float(ap[0]["com_z"]) if ap else float(res.com[ka, 2])
-        rec.update({"apex_com_height_m": apex, "apex_rise_m": apex - rest_z,
-                    "clearance_m": float(zmin[a:b + 1].max()),
-                    "flight_time_s": float(res.t[b] - res.t[a]) if landed else math.nan,
-                    "distance_landing_m": float(np.linalg.norm(res.com[b, :2] - res.com[0, :2])) if landed else math.nan})
-        v = res.com_vel[a]
-        rec["take_off_speed_m_s"] = float(np.linalg.norm(v))
-        rec["take_off_angle_deg"] = float(math.degrees(math.atan2(v[2], np.linalg.norm(v[:2]))))
-        rec["kinetic_at_take_off_J"] = float(res.energy["kinetic"][a])
-        rec["com_kinetic_at_take_off_J"] = 0.5 * mass * float(v @ v)
-        rec.update({f"dissipated_to_take_off_{k}_J": float(d[a] - d[k_rel]) for k, d in res.dissipated.items()})
-    else:
-        top = float(res.com[k_rel:, 2].max())
-        rec.update({"apex_com_height_m": top, "apex_rise_m": top - rest_z, "clearance_m": 0.0, "flight_time_s": 0.0,
-                    "distance_landing_m": math.nan})
-    rec["efficiency"] = mass * g * rec["apex_rise_m"] / U if U > 0 else math.nan
+    nan = lambda v: math.nan if v is None else float(v)  # noqa: E731
+    rec = {"rest_com_height_m": m["rest_com_height_m"], "took_off": m["took_off"],
+           "power_balance_relative": m["power_balance_relative"], "motor_work_J": m["motor_work_J"],
+           "n_steps": m["n_steps"], "stored_energy_J": m["stored_energy_J"],
+           "potential_rise_J": float(V[k_rel] - V[0]),
+           "apex_com_height_m": m["apex_com_height_m"], "apex_rise_m": m["apex_rise_m"],
+           "clearance_m": m["clearance_m"], "flight_time_s": nan(m["flight_time_s"]),
+           "distance_apex_m": nan(m["distance_apex_m"]), "distance_landing_m": nan(m["distance_landing_m"]),
+           "efficiency": nan(m["efficiency"]), "bounces": len(m["bounces"])}
+    if m["took_off"]:
+        t_to = m["take_off_time_s"]
+        rec["take_off_time_s"] = t_to
+        rec["take_off_speed_m_s"] = m["take_off_speed_m_s"]
+        rec["take_off_angle_deg"] = m["take_off_angle_deg"]
+        to = m["budget"]["take_off"]
+        rec["kinetic_at_take_off_J"] = float(np.interp(t_to, res.t, res.energy["kinetic"]))
+        rec["com_kinetic_at_take_off_J"] = 0.5 * m["mass_kg"] * m["take_off_speed_m_s"] ** 2
+        rel = m["budget"].get("release")
+        rec.update({f"dissipated_to_take_off_{k}_J": float(v - (rel["dissipated_J"][k] if rel else 0.0))
+                    for k, v in to["dissipated_J"].items()})
     rec.update(extra or {})
     return rec
 

@@ -12,8 +12,11 @@ Run ``i`` of a study with seed ``s``:
    with ``jumps=1``: it checks the robot is static, reads the face — normally the open start face, so the
    2-legged jump — ramps, releases), then the run goes on until the robot is at rest again or
    ``spec.after_release_s`` after the release;
-4. the record: the start face and mode, apex rise, clearance, flight time, horizontal COM distance to the
-   landing and to the rest point, the face it came to rest on and whether it is open (it can jump again),
+4. the record: the start face and mode, and the jump's figures of
+   :func:`~el_tensegrity.scenarios.multijump.jump_figures` — the one-flight metrics of ``el-tensegrity jump``
+   (:func:`~el_tensegrity.scenarios.metrics.jump_metrics`): apex rise, clearance, flight time, horizontal COM
+   distance at the apex and at the landing and its heading, stored energy and efficiency — the distance
+   and heading to the rest point, the face it came to rest on and whether it is open (it can jump again),
    the power balance, the wall time, the worker's process id.
 
 Results are deterministic functions of ``(spec, seed, i)``: a serial run, a process pool and a Dask cluster
@@ -156,7 +159,9 @@ def run_one(spec: MonteCarloSpec, seed: int, index: int) -> dict:
             "start_face": j["face"], "start_face_kind": j["face_kind"], "mode": j["mode"], "legs": j["legs"],
             "took_off": j["took_off"], "apex_rise_m": j["apex_rise_m"], "clearance_m": j["clearance_m"],
             "flight_time_s": j["flight_time_s"], "distance_landing_m": j["distance_landing_m"],
-            "distance_m": j["distance_m"], "heading_deg": j["heading_deg"], "at_rest": fin["at_rest"],
+            "distance_apex_m": j["distance_apex_m"], "distance_m": j["distance_m"], "heading_deg": j["heading_deg"],
+            "rest_heading_deg": j["rest_heading_deg"], "stored_energy_J": j.get("stored_energy_J"),
+            "efficiency": j.get("efficiency"), "at_rest": fin["at_rest"],
             "rest_face": fin["face"], "rest_face_kind": fin["face_kind"],
             "can_jump_again": bool(fin["at_rest"] and fin["face_kind"] == "open"),
             "rest_after_release_s": j["rest_after_release_s"] if fin["at_rest"] else None,
