@@ -2,9 +2,11 @@ r"""Dynamic studies (report ch. 3): the simulated jump as a sweep function, and 
 
 * :class:`JumpSpec` — a picklable ``Params -> dict`` for :func:`~el_tensegrity.studies.sweep.sweep`: the
   rest state on ``face``, the standard protocol (torque 0 → τ on the jumping pair over ``ramp`` s, hold
-  ``hold`` s, release, ``after_release`` s more) and the jump's figures: apex COM rise, clearance, flight
-  time, horizontal COM distance at landing, the energy stored before the release, the efficiency
-  η = m g h_apex / U, the energy dissipated by each mechanism up to the take-off and the power balance.
+  ``hold`` s, release, ``after_release`` s more) and the jump's figures (:func:`jump_record`, the
+  one-flight metrics of ``el-tensegrity jump``): apex COM rise, clearance, flight time, horizontal COM
+  distances at the apex and at landing, the energy stored before the release U (torsion + cables), the
+  efficiency η = m g h_apex / U, the energy dissipated by each mechanism up to the take-off and the power
+  balance.
 * :func:`critical_damping` — the report gives damping as dimensionless ratios (sec. 3.2.5, 1 = critical,
   fig. 3.8).  Critical for a member is defined on the member's own coordinate — a cable's length ``ℓ``, a
   joint's angle ``α`` — as a single-degree-of-freedom oscillator: stiffness ``k`` (or ``κ``) and the
