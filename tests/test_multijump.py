@@ -121,8 +121,11 @@ def test_multi_jump_refuses_bad_input(setup):
         multi_jump(m, p, duration=1.0, x0=x0, check_interval=0.0, progress=False)
 
 
-def test_cli_roll_refuses_bad_face():
+def test_cli_roll_refuses_bad_face_and_outputs_before_running(tmp_path):
     assert main(["roll", "--jumps", "1", "--face", "0,1,9"]) == 2
+    assert main(["roll", "--jumps", "1", "--animation", str(tmp_path / "run.avi")]) == 2
+    assert main(["roll", "--jumps", "1", "--animation", str(tmp_path / "no" / "run.gif")]) == 2
+    assert main(["roll", "--jumps", "1", "--animation-speed", "0"]) == 2
 
 
 # ------------------------------------------------------------------------------------------------ slow
@@ -195,10 +198,16 @@ def test_sixty_second_run_completes_and_balances_power(run60):
 
 @pytest.mark.slow
 def test_cli_roll_writes_its_outputs(tmp_path):
+    from PIL import Image
+
     out = tmp_path / "roll"
-    assert main(["roll", "--jumps", "2", "--imperfect", "3", "--out", str(out)]) == 0
+    gif = tmp_path / "run.gif"
+    assert main(["roll", "--jumps", "2", "--imperfect", "3", "--out", str(out), "--animation", str(gif)]) == 0
     s = json.loads((out / "multijump.json").read_text())
     assert s["n_jumps"] == 2 and s["checks"]["power_balance_relative"]["passed"]
     assert (out / "multijump_path.png").stat().st_size > 10_000
     z = np.load(out / "multijump.npz")
     assert z["q"].shape[0] == z["t"].size and np.abs(z["power_residual"]).max() < 1e-3
+    # the whole run at real time, 20 fps: one frame per 50 ms of simulated time
+    with Image.open(gif) as im:
+        assert im.n_frames == int(np.floor(s["duration_s"] / 0.05 + 1e-9)) + 1 and im.size == (800, 640)

@@ -1,6 +1,7 @@
 """``el-tensegrity animate RESULT``: render a saved jump (the ``.npz`` trajectory of ``el-tensegrity jump``,
-or its ``.json``) as an animation (GIF, or MP4 with ffmpeg) and/or a still strip of frames (PNG), without
-rebuilding the model."""
+or its ``.json``) or a whole multi-jump run (``multijump.npz`` of ``el-tensegrity roll --out``) as an
+animation (GIF, or MP4 with ffmpeg) and/or a still strip of frames (PNG), without rebuilding the model.
+At most 600 frames: a longer window plays faster (the speed used is printed)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from pathlib import Path
 from ._outputs import check_output_file
 
 NAME = "animate"
-HELP = "render a saved jump trajectory (.npz from el-tensegrity jump, or its .json) as a GIF/MP4 or a PNG strip"
+HELP = ("render a saved jump trajectory (.npz from el-tensegrity jump or roll, or its .json) as a GIF/MP4 or a "
+        "PNG strip")
 
 
 def _window(text):
