@@ -218,7 +218,7 @@ class _Scene:
             if self.caption is not None:
                 text += self.caption(tf)
             if self.clock is not None:
-                self.clock.set_text(text + f" · playback {self.speed:g}× real time")
+                self.clock.set_text(text + f" · playback {self.speed:.3g}× real time")
             else:
                 self.title.set_text(text)
 
@@ -357,7 +357,8 @@ def _multi_jump_header(meta):
     """Title of a multi-jump animation and the per-frame caption (the jump under way, its mode and legs)."""
     jumps = meta.get("jumps") or []
     modes = meta.get("modes") or {}
-    head = (f"el_tensegrity multi-jump run · {meta.get('n_jumps', len(jumps))} jumps "
+    n = meta.get("n_jumps", len(jumps))
+    head = (f"el_tensegrity multi-jump run · {n} jump{'' if n == 1 else 's'} "
             f"({modes.get('two-leg', 0)} two-legged, {modes.get('one-leg', 0)} one-legged)")
     if meta.get("travel_m") is not None:
         head += f" · travel {meta['travel_m'] * 100:.0f} cm rest to rest"

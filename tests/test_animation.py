@@ -104,3 +104,7 @@ def test_bad_paths_and_windows_are_refused(tmp_path):
     with pytest.raises(ValueError, match="speed = 0 is not allowed"):
         frame_times(traj, speed=0)
     assert frame_times(traj, 20, 0.25)[0] == 0.0  # default window: from the release (t = 0 here) to the end
+    with pytest.raises(ValueError, match="max_frames = 1 is not allowed"):
+        frame_times(traj, max_frames=1)
+    capped = frame_times(traj, 20, 0.01, max_frames=9)  # 401 frames asked for: 9, equally spaced, end to end
+    assert capped.size == 9 and capped[0] == 0.0 and capped[-1] == pytest.approx(0.2)
