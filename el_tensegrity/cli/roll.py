@@ -46,8 +46,8 @@ def add_arguments(ap) -> None:
     ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
     ap.add_argument("--power-tol", type=float, default=1e-4,
                     help="relative power-balance tolerance of the whole run (default 1e-4)")
-    ap.add_argument("--out", metavar="DIR", default=None, help="write multijump.json, multijump.npz and "
-                    "multijump_path.png there")
+    ap.add_argument("--out", metavar="DIR", default=None, help="write multijump.json, multijump.npz (the "
+                    "trajectory; el-tensegrity animate renders it) and multijump_path.png there")
     ap.add_argument("--no-plot", action="store_true", help="do not write the top-view PNG")
     ap.add_argument("--animation", metavar="PATH", help="animation of the whole run: .gif, or .mp4 when ffmpeg is "
                     "installed")
