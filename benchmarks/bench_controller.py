@@ -83,7 +83,8 @@ def run(quick: bool) -> list[dict]:
                 "modes": [d.mode for d in run.decisions], "n_steps": run.stats["n_steps"],
                 "power_balance_relative": run.power_balance_relative,
                 "wall_per_simulated_s": statistics.median(walls) / float(run.t[-1]),
-                "relative_to_jump_per_simulated_s": statistics.median(walls) / float(run.t[-1]) / (jump_wall / jump_sim_s),
+                "relative_to_jump_per_simulated_s":
+                    statistics.median(walls) / float(run.t[-1]) / (jump_wall / jump_sim_s),
                 "load_before": load0, "load_after": _load()})
 
     # ------------------------------------------------------------------ Monte-Carlo throughput, 1 vs 2 workers

@@ -17,8 +17,8 @@ or as an MP4 by matplotlib's ffmpeg writer (when ``ffmpeg`` is on the PATH), ato
 ``speed`` × real time (default a quarter: the 35 ms push-off of the standard jump then spans 3 frames, under
 one at real time).
 
-A **multi-jump run** (:meth:`MultiJumpResult.trajectory() <el_tensegrity.scenarios.MultiJumpResult.trajectory>`,
-its saved NPZ, ``protocol.kind == "multi-jump"``) renders the same way over the whole run by default, with
+A **multi-jump run** (:meth:`~el_tensegrity.scenarios.multijump.MultiJumpResult.trajectory`, its saved
+NPZ, ``protocol.kind == "multi-jump"``) renders the same way over the whole run by default, with
 the jump number and mode at each frame; its torque panel shows every leg that was actuated in any jump.
 ``max_frames`` caps the frame count of a long run by raising the playback speed (the effective speed is
 returned and shown on the clock line): 60 s of rolling at real time and 20 fps would be 1200 frames.
