@@ -26,9 +26,10 @@ LAYERS: tuple[tuple[str, int, str], ...] = (
     ("scenarios", 8, "rest, drop, standard/release jumps"),
     ("studies", 9, "sweeps, sensitivities, executors"),
     ("ocp", 10, "torque-profile optimal control"),
-    ("plotting", 11, "matplotlib figures"),
-    ("animation", 11, "animations and still frames of a jump"),
-    ("cli", 12, "el-tensegrity command line"),
+    ("codesign", 11, "robot design and jump protocol optimised together"),
+    ("plotting", 12, "matplotlib figures"),
+    ("animation", 12, "animations and still frames of a jump"),
+    ("cli", 13, "el-tensegrity command line"),
 )
 
 RANK: dict[str, int] = {name: rank for name, rank, _ in LAYERS}

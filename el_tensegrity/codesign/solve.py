@@ -1,0 +1,279 @@
+"""Co-design methods: simultaneous (design and protocol in one NLP) and nested (design outer, the protocol's
+inner problem solved for each design, warm-started), both with SciPy SLSQP on exact gradients
+(:mod:`.evaluate`), and a multi-start through any ``concurrent.futures.Executor``.
+
+Variables are scaled to the unit box of their physical bounds.  The objective is the apex COM rise above
+rest (m); the constraints are the groups of :mod:`.constraints`.  An evaluation that fails (a static solve
+that does not converge, an integration that fails) is reported to SLSQP as a large objective and violated
+constraints, so its line search backs off.
+
+Nested: for a design ``d`` the inner problem is max_τ rise(d, τ) s.t. the constraints, 0 < τ ≤ τ_max (SLSQP
+on one variable, started from the previous τ*).  The outer objective V(d) = rise(d, τ*(d)) has the gradient
+``∂rise/∂d + ∂rise/∂τ · dτ*/dd`` with ``dτ*/dd = 0`` when τ* sits on its bound or is interior (envelope
+theorem), and ``−(∂g_a/∂τ)⁻¹ ∂g_a/∂d`` when an inner constraint row ``g_a`` is active; the outer
+constraints use the same total derivative.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..progress import activity
+from .constraints import MotorEnvelope, check, gates, stack
+from .evaluate import Evaluation, JumpEvaluator
+
+__all__ = ["CodesignResult", "simultaneous", "nested", "multistart", "METHODS", "TAU_MIN_NM"]
+
+TAU_MIN_NM = 5.0  #: smallest peak torque the inner problem considers (below it there is no jump)
+FAIL_OBJECTIVE = 10.0  #: objective (m, minimised: −rise) reported for a failed evaluation
+
+
+@dataclass
+class CodesignResult:
+    method: str
+    d: np.ndarray
+    tau_peak_Nm: float
+    rise_m: float
+    evaluation: Evaluation
+    success: bool
+    message: str
+    n_iter: int
+    n_evaluations: int
+    n_gradients: int
+    wall_s: float
+    history: list = field(default_factory=list)  #: (evaluation count, rise, max violation) per evaluation
+    start_rise_m: float = float("nan")
+    names: tuple = ()
+
+    @property
+    def design(self) -> dict:
+        return {n: float(v) for n, v in zip(self.names, self.d)}
+
+    def summary(self) -> dict:
+        ev = self.evaluation
+        return {"method": self.method, "success": self.success, "message": self.message,
+                "design": self.design, "tau_peak_Nm": self.tau_peak_Nm, "rise_m": self.rise_m,
+                "start_rise_m": self.start_rise_m, "mass_kg": ev.info["mass_kg"],
+                "stored_energy_J": float(ev.outputs["stored_energy_J"][0]),
+                "contact_dissipation_J": float(ev.outputs["contact_dissipation_J"][0]),
+                "n_iter": self.n_iter, "n_evaluations": self.n_evaluations, "n_gradients": self.n_gradients,
+                "wall_s": self.wall_s, "constraints": check(self.evaluation), "gates": gates(self.evaluation)}
+
+
+class _Cache:
+    """Evaluations by z (the objective and the constraints of one point share one integration)."""
+
+    def __init__(self, evaluator: JumpEvaluator, envelope: MotorEnvelope, progress: bool):
+        self.ev, self.env = evaluator, envelope
+        self.last_z, self.last = None, None
+        self.history = []
+        self.best = None
+        self.progress = progress
+
+    def __call__(self, z) -> Evaluation | None:
+        z = np.asarray(z, float)
+        if self.last_z is not None and np.array_equal(z, self.last_z):
+            return self.last
+        try:
+            e = self.ev.evaluate(z[:-1], float(z[-1]), gradient=True)
+            g, G, lo, hi, _ = stack(e, self.env)
+            viol = float(np.max(np.r_[0.0, lo - g, g - hi]))
+            feasible = viol <= 1e-6 and gates(e)["certificate"]["ok"] and gates(e)["statics_status"]["ok"]
+            if feasible and (self.best is None or e.rise_m > self.best.rise_m):
+                self.best = e
+            self.history.append((len(self.history) + 1, e.rise_m, viol))
+            if self.progress:
+                print(f"  eval {len(self.history):3d}: rise {e.rise_m:.4f} m, max violation {viol:.2e}, "
+                      f"{e.info['wall_s']:.1f} s", flush=True)
+        except Exception as err:  # noqa: BLE001 — a failed solve is a point SLSQP must back off from
+            e = None
+            self.history.append((len(self.history) + 1, float("nan"), float("inf")))
+            if self.progress:
+                print(f"  eval {len(self.history):3d}: failed ({type(err).__name__}: {err})"[:200], flush=True)
+        self.last_z, self.last = z.copy(), e
+        return e
+
+
+def _bounds(ev: JumpEvaluator):
+    sp = ev.space
+    lo = np.r_[sp.lower, TAU_MIN_NM]
+    hi = np.r_[sp.upper, sp.base.motor_torque_limit_Nm]
+    return lo, hi
+
+
+def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float):
+    """SLSQP over the ``free`` entries of z (scaled to [0, 1]); the others stay at ``z0``."""
+    free = np.asarray(free)
+    scale = hi - lo
+    zfix = np.asarray(z0, float).copy()
+
+    def full(y):
+        z = zfix.copy()
+        z[free] = lo[free] + scale[free] * y
+        return z
+
+    def fun(y):
+        e = cache(full(y))
+        return -e.rise_m if e is not None else FAIL_OBJECTIVE
+
+    def jac(y):
+        e = cache(full(y))
+        return (-e.jac["rise_m"].ravel()[free] * scale[free]) if e is not None else np.zeros(free.size)
+
+    def cons(y):
+        e = cache(full(y))
+        if e is None:
+            return -np.ones(cache.n_rows)
+        g, _, l, h, _ = stack(e, cache.env)
+        fin_l, fin_h = np.isfinite(l), np.isfinite(h)
+        return np.r_[(g - l)[fin_l], (h - g)[fin_h]]
+
+    def cons_jac(y):
+        e = cache(full(y))
+        if e is None:
+            return np.zeros((cache.n_rows, free.size))
+        g, G, l, h, _ = stack(e, cache.env)
+        Gs = G[:, free] * scale[free]
+        return np.vstack([Gs[np.isfinite(l)], -Gs[np.isfinite(h)]])
+
+    y0 = np.clip((np.asarray(z0, float)[free] - lo[free]) / scale[free], 0, 1)
+    e0 = cache(full(y0))
+    if e0 is None:
+        raise RuntimeError(f"the start design cannot be evaluated: z = {full(y0)}")
+    cache.n_rows = cons(y0).size
+    res = minimize(fun, y0, jac=jac, method="SLSQP", bounds=[(0.0, 1.0)] * free.size,
+                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                   options={"maxiter": max_iter, "ftol": ftol})
+    return res, full(np.clip(res.x, 0, 1))
+
+
+def _result(method, cache, res, z, t0, names, start_rise, n_iter=None) -> CodesignResult:
+    e = cache(z)
+    ok_point = e is not None
+    if e is None or (cache.best is not None and cache.best.rise_m > e.rise_m + 1e-9 and not _feasible(cache, e)):
+        e = cache.best  # the best feasible point seen beats an infeasible or failed last iterate
+    if e is None:
+        raise RuntimeError(f"{method}: no design could be evaluated ({res.message})")
+    feas = _feasible(cache, e)
+    return CodesignResult(method=method, d=e.z[:-1], tau_peak_Nm=float(e.z[-1]), rise_m=e.rise_m, evaluation=e,
+                          success=bool(res.success) and feas and ok_point,
+                          message=f"{res.message}; {'feasible' if feas else 'INFEASIBLE'}",
+                          n_iter=int(res.nit if n_iter is None else n_iter), n_evaluations=cache.ev.n_evaluations,
+                          n_gradients=cache.ev.n_gradients, wall_s=time.perf_counter() - t0,
+                          history=list(cache.history), start_rise_m=start_rise, names=names)
+
+
+def _feasible(cache, e) -> bool:
+    g, _, lo, hi, _ = stack(e, cache.env)
+    gt = gates(e)
+    return bool(np.all(g >= lo - 1e-6) and np.all(g <= hi + 1e-6) and gt["certificate"]["ok"]
+                and gt["statics_status"]["ok"])
+
+
+def simultaneous(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_iter: int = 20,
+                 ftol: float = 1e-5, envelope: MotorEnvelope | None = None, progress: bool = True) -> CodesignResult:
+    """Design and the protocol's peak torque in one NLP (SLSQP, exact gradients)."""
+    t0 = time.perf_counter()
+    sp = evaluator.space
+    lo, hi = _bounds(evaluator)
+    z0 = np.r_[sp.x0 if d0 is None else np.asarray(d0, float), hi[-1] if tau0 is None else tau0]
+    cache = _Cache(evaluator, envelope or MotorEnvelope(), progress)
+    with activity("co-design (simultaneous)", enabled=progress):
+        res, z = _slsqp(cache, z0, lo, hi, np.arange(z0.size), max_iter, ftol)
+    return _result("simultaneous", cache, res, z, t0, sp.names, cache.history[0][1])
+
+
+def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_iter: int = 20,
+           inner_max_iter: int = 6, ftol: float = 1e-5, envelope: MotorEnvelope | None = None,
+           progress: bool = True) -> CodesignResult:
+    """Design outer (SLSQP), the ramp-and-release peak torque inner (SLSQP, warm-started)."""
+    t0 = time.perf_counter()
+    sp = evaluator.space
+    env = envelope or MotorEnvelope()
+    lo, hi = _bounds(evaluator)
+    n = sp.n
+    tau_star = {"tau": hi[-1] if tau0 is None else float(tau0)}
+    inner = _Cache(evaluator, env, False)
+    outer_hist = []
+    inner_iters = []
+
+    def solve_inner(d):
+        z0 = np.r_[d, tau_star["tau"]]
+        inner.last_z = None
+        res, z = _slsqp(inner, z0, lo, hi, [n], inner_max_iter, 1e-7)
+        inner_iters.append(int(res.nit))
+        e = inner(z)
+        if e is None:
+            return None
+        tau_star["tau"] = float(z[-1])
+        # total derivative through τ*(d)
+        g, G, l, h, _ = stack(e, env)
+        dtau = np.zeros(n)
+        at_bound = z[-1] >= hi[-1] - 1e-6 * (hi[-1] - lo[-1]) or z[-1] <= lo[-1] + 1e-6 * (hi[-1] - lo[-1])
+        if not at_bound:
+            act = np.nonzero((np.abs(g - l) < 1e-5) | (np.abs(h - g) < 1e-5))[0]
+            act = [i for i in act if abs(G[i, -1]) > 1e-12]
+            if act:
+                i = act[0]
+                dtau = -G[i, :n] / G[i, -1]
+        e.jac = {k: v[:, :n] + np.outer(v[:, -1], dtau) if v.shape[1] == n + 1 else v for k, v in e.jac.items()}
+        e.info["dtau_dd"] = dtau
+        return e
+
+    class _Outer(_Cache):
+        def __call__(self, z):
+            d = np.asarray(z, float)[:n]
+            if self.last_z is not None and np.array_equal(d, self.last_z[:n]):
+                return self.last
+            e = solve_inner(d)
+            if e is not None:
+                # the outer sees z = [d; τ*] with the τ-column already folded into the d-columns
+                e.jac = {k: np.c_[v, np.zeros(v.shape[0])] for k, v in e.jac.items()}
+                g, _, l, h, _ = stack(e, env)
+                viol = float(np.max(np.r_[0.0, l - g, g - h]))
+                if viol <= 1e-6 and gates(e)["certificate"]["ok"] and (self.best is None or e.rise_m > self.best.rise_m):
+                    self.best = e
+                outer_hist.append((len(outer_hist) + 1, e.rise_m, viol))
+                if progress:
+                    print(f"  outer {len(outer_hist):3d}: rise {e.rise_m:.4f} m, τ* {e.z[-1]:.2f} N·m, "
+                          f"max violation {viol:.2e}", flush=True)
+            self.last_z, self.last = np.r_[d, 0.0], e
+            self.history = outer_hist
+            return e
+
+    outer = _Outer(evaluator, env, False)
+    z0 = np.r_[sp.x0 if d0 is None else np.asarray(d0, float), tau_star["tau"]]
+    with activity("co-design (nested)", enabled=progress):
+        res, z = _slsqp(outer, z0, np.r_[lo[:n], 0.0], np.r_[hi[:n], 1.0], np.arange(n), max_iter, ftol)
+    r = _result("nested", outer, res, z, t0, sp.names, outer_hist[0][1])
+    r.tau_peak_Nm = float(r.evaluation.z[-1])
+    r.message += f"; inner iterations {inner_iters}"
+    return r
+
+
+METHODS = {"simultaneous": simultaneous, "nested": nested}
+
+
+def _run_start(args):
+    factory, method, d0, tau0, kw = args
+    ev = factory()
+    return METHODS[method](ev, d0, tau0, progress=False, **kw).summary()
+
+
+def multistart(evaluator_factory, starts, *, method: str = "simultaneous", executor=None, **kw) -> list[dict]:
+    """Run ``method`` from each start ``(d0, tau0)`` through ``executor`` (any
+    ``concurrent.futures.Executor``; default: serial in this process).  ``evaluator_factory()`` builds a
+    :class:`~.evaluate.JumpEvaluator` in the worker (a picklable callable, e.g. a module-level function or
+    ``functools.partial``).  Returns the summaries, best first."""
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not allowed: one of {list(METHODS)}")
+    jobs = [(evaluator_factory, method, d0, tau0, kw) for d0, tau0 in starts]
+    if executor is None:
+        out = [_run_start(j) for j in jobs]
+    else:
+        out = [f.result() for f in [executor.submit(_run_start, j) for j in jobs]]
+    return sorted(out, key=lambda s: (not s["success"], -s["rise_m"]))

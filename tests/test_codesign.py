@@ -1,0 +1,112 @@
+"""Co-design: the design map, the mass model, the equilibrium sensitivities and the apex gradient w.r.t. the
+design (IDAS forward sensitivities + implicit-function theorem) against central finite differences."""
+
+import math
+
+import numpy as np
+import pytest
+
+import el_tensegrity as et
+from el_tensegrity.codesign import (BATTERY_MASS_KG, DESIGN_VARIABLES, MOTOR_MASS_KG, DesignSpace,
+                                    JumpEvaluator)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return et.build_model(fidelity="jointed", ground=True)
+
+
+@pytest.fixture(scope="module")
+def space(model):
+    return DesignSpace(model)
+
+
+def test_symbolic_design_map_equals_the_validated_params_path(space):
+    """p(d) written with CasADi (the path the gradients take) equals Params → model.parameters, entry by
+    entry, at the base design and at random designs inside the bounds."""
+    f = space.p_function()
+    rng = np.random.default_rng(3)
+    for d in [space.x0] + [space.lower + rng.random(space.n) * (space.upper - space.lower) for _ in range(5)]:
+        try:
+            p_valid = space.to_p(d)
+        except et.ParameterError:  # a random corner can break a cross rule (offset < half-bar): not this test
+            continue
+        np.testing.assert_allclose(np.asarray(f(d)).ravel(), p_valid, rtol=1e-14, atol=1e-15)
+    # the base design is table 2.2 exactly
+    np.testing.assert_array_equal(space.to_p(space.x0), space.model.parameters(et.preset("optimal")))
+
+
+def test_total_mass_follows_leg_length_and_lighter_motors(space):
+    P = et.preset("optimal")
+    d = space.x0.copy()
+    assert space.total_mass_kg(d) == pytest.approx(P.total_mass_kg(), rel=1e-12)  # 3.9766 kg, table 2.2
+    i_l, i_phi = space.names.index("leg_length"), space.names.index("other_motor_fraction")
+    d[i_l], d[i_phi] = 0.40, 0.5
+    bar = P.bar_density_kg_m3 * math.pi * P.bar_radius_m ** 2 * 0.40
+    expected = 6 * bar + 2 * P.attached_mass_kg + 4 * (BATTERY_MASS_KG + 0.5 * MOTOR_MASS_KG)
+    assert space.total_mass_kg(d) == pytest.approx(expected, rel=1e-12)
+    assert space.other_motor_torque_limit_Nm(d) == pytest.approx(0.5 * P.motor_torque_limit_Nm)
+    assert BATTERY_MASS_KG + MOTOR_MASS_KG == pytest.approx(P.attached_mass_kg)
+
+
+def test_design_variable_out_of_bounds_names_it(space):
+    d = space.x0.copy()
+    d[space.names.index("prestrain")] = 0.7
+    with pytest.raises(ValueError, match=r"prestrain = 0.7 .*\[0.05, 0.4\]"):
+        space.to_p(d)
+    with pytest.raises(ValueError, match="not allowed"):
+        DesignSpace(space.model, names=("kappa", ))
+    for v in DESIGN_VARIABLES.values():  # every variable says where its bounds come from
+        assert v.lower < v.upper and len(v.bounds_source) > 20
+
+
+def test_equilibrium_sensitivity_matches_finite_differences_of_the_statics(space):
+    """dq/dz of the compressed equilibrium by the implicit-function theorem on the KKT system vs central
+    differences of converged static solves (residual ~1e-12 N, so h = 1e-4 relative is clean)."""
+    ev = JumpEvaluator(space)
+    d0, tau = space.x0, 40.0
+    rel, comp = ev.equilibria(d0, tau)
+    assert comp.status == "converged"
+    dq = ev.equilibrium_sensitivity(comp, d0, tau, True)
+    for name in ("kappa_pair", "prestrain", "leg_length"):
+        i = space.names.index(name)
+        h = 1e-4 * (space.upper[i] - space.lower[i])
+        dp, dm = d0.copy(), d0.copy()
+        dp[i] += h
+        dm[i] -= h
+        qp, qm = ev.equilibria(dp, tau)[1].q, ev.equilibria(dm, tau)[1].q
+        fd = (qp - qm) / (2 * h)
+        assert np.max(np.abs(dq[:, i] - fd)) <= 1e-4 * np.max(np.abs(fd)), name
+    h = 0.01
+    fd = (ev.equilibria(d0, tau + h)[1].q - ev.equilibria(d0, tau - h)[1].q) / (2 * h)
+    assert np.max(np.abs(dq[:, -1] - fd)) <= 1e-4 * np.max(np.abs(fd))
+
+
+@pytest.mark.slow
+def test_apex_gradient_wrt_design_matches_central_differences(space):
+    """The apex rise after a release from the static compressed state (ramp-and-release), table 2.2 at
+    τ_p = 45 N·m: every component of the exact gradient (IDAS forward sensitivities through p(d) and x0(d))
+    vs central differences at rtol 1e-8.  Measured: agreement to ≤ 1e-3 of each component (mass_position
+    needs h = 5e-4: its second derivative is large)."""
+    ev = JumpEvaluator(space, rtol=1e-8, atol=1e-11)
+    d0, tau = space.x0.copy(), 45.0
+    e = ev.evaluate(d0, tau, gradient=True)
+    g = e.rise_grad
+    hs = {"kappa_pair": 0.5, "kappa_other": 0.5, "cable_stiffness": 20.0, "prestrain": 0.002,
+          "mass_position": 0.0005, "leg_length": 0.002, "other_motor_fraction": 0.01}
+    for i, n in enumerate(space.names):
+        h = hs[n]
+        dp, dm = d0.copy(), d0.copy()
+        dp[i] += h
+        dm[i] -= h
+        if dp[i] > space.upper[i]:  # one-sided box (φ = 1 is the upper bound): shift the stencil inside
+            dp[i], dm[i], d_mid = d0[i], d0[i] - 2 * h, d0[i] - h
+            mid = d0.copy()
+            mid[i] = d_mid
+            g_i = ev.evaluate(mid, tau, gradient=True).rise_grad[i]
+        else:
+            g_i = g[i]
+        fd = (ev.evaluate(dp, tau, gradient=False).rise_m - ev.evaluate(dm, tau, gradient=False).rise_m) / (2 * h)
+        assert g_i == pytest.approx(fd, rel=3e-3, abs=1e-6), n
+    fd = (ev.evaluate(d0, tau + 0.5, gradient=False).rise_m - ev.evaluate(d0, tau - 0.5, gradient=False).rise_m)
+    assert g[-1] == pytest.approx(fd, rel=3e-3)
