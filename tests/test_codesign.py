@@ -110,3 +110,18 @@ def test_apex_gradient_wrt_design_matches_central_differences(space):
         assert g_i == pytest.approx(fd, rel=3e-3, abs=1e-6), n
     fd = (ev.evaluate(d0, tau + 0.5, gradient=False).rise_m - ev.evaluate(d0, tau - 0.5, gradient=False).rise_m)
     assert g[-1] == pytest.approx(fd, rel=3e-3)
+
+
+def test_design_round_trips_through_a_toml_parameter_file(space, tmp_path):
+    """The saved design (per-leg κ and lighter motors included) gives the same runtime vector and mass."""
+    d = space.x0.copy()
+    for name, v in (("kappa_pair", 42.0), ("kappa_other", 70.0), ("other_motor_fraction", 0.6),
+                    ("mass_position", 0.3), ("leg_length", 0.33)):
+        d[space.names.index(name)] = v
+    P = space.save_toml(d, tmp_path / "design.toml")
+    Q = et.load_toml(tmp_path / "design.toml")
+    np.testing.assert_array_equal(space.model.parameters(Q), space.to_p(d))
+    assert Q.total_mass_kg() == pytest.approx(space.total_mass_kg(d), rel=1e-12)
+    kappa = space.model.layout.unpack(space.to_p(d))["joint_stiffness"]
+    assert sorted(np.nonzero(kappa == 42.0)[0]) == list(space.pair) and np.sum(kappa == 70.0) == 4
+    assert P.pair_joint_stiffness_Nm_per_rad == 42.0

@@ -39,7 +39,7 @@ CHOICE = [name for name, rule in FIELD_RULES.items() if rule.kind == "choice"]
 
 def test_rule_table_covers_every_field():
     assert list(FIELD_RULES) == [f.name for f in dataclasses.fields(Params)]
-    assert len(FIELD_RULES) == 34
+    assert len(FIELD_RULES) == 36
     for name, rule in FIELD_RULES.items():
         assert rule.doc, name
         assert rule.kind == "choice" or rule.unit, name
@@ -55,7 +55,9 @@ SPEC = {
     "attached_mass_kg": (0.618, ">= 0", "kg"),
     "attached_mass_placement": ("point", "one of 'point', 'uniform'", ""),
     "attached_mass_offset_m": (0.02, ">= 0", "m"),
+    "other_attached_mass_kg": (None, ">= 0 or None", "kg"),
     "joint_stiffness_Nm_per_rad": (50.0, "> 0", "N·m/rad"),
+    "pair_joint_stiffness_Nm_per_rad": (None, "> 0 or None", "N·m/rad"),
     "cable_stiffness_N_per_m": (2500.0, "> 0", "N/m"),
     "rest_angle_deg": (160.0, "in (0, 180]", "deg"),
     "cable_prestrain": (0.20, "in [0, 1)", "-"),

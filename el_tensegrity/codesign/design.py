@@ -218,30 +218,24 @@ class DesignSpace:
 
     # ------------------------------------------------------------------ the validated path
     def to_params(self, d) -> Params:
-        """Validated :class:`Params` of the design (every scalar field through the rule table).  The
-        per-leg entries that a single Params field cannot hold (κ of the jumping pair, the lighter motors)
-        are returned by :meth:`overrides`."""
+        """Validated :class:`Params` of the design: every value goes through the rule table, the per-leg
+        ones as ``pair_joint_stiffness_Nm_per_rad`` and ``other_attached_mass_kg`` (the legs of the rest
+        face's jumping pair and the others), so a TOML file of it is the whole design."""
         self.check(d)
+        if self.face != self.model.topology.default_face:
+            raise ValueError(f"to_params needs the rest face {self.model.topology.default_face} (the Params "
+                             f"per-leg fields refer to its jumping pair); this space uses face {self.face}")
         f = self.full(d)
         return self.base.replace(
             leg_length_m=f["leg_length"], joint_stiffness_Nm_per_rad=f["kappa_other"],
+            pair_joint_stiffness_Nm_per_rad=f["kappa_pair"],
+            other_attached_mass_kg=BATTERY_MASS_KG + f["other_motor_fraction"] * MOTOR_MASS_KG,
             cable_stiffness_N_per_m=f["cable_stiffness"], cable_prestrain=f["prestrain"],
             attached_mass_offset_m=f["mass_position"] * f["leg_length"] / 2, cable_rest_length_m=None)
 
-    def overrides(self, d) -> dict:
-        """Per-leg runtime entries beyond the Params fields: κ of the jumping pair, attached mass of the
-        other legs."""
-        f = self.full(d)
-        nl = self.model.topology.n_legs
-        kappa = np.full(nl, f["kappa_other"])
-        kappa[list(self.pair)] = f["kappa_pair"]
-        mass = np.full(nl, BATTERY_MASS_KG + f["other_motor_fraction"] * MOTOR_MASS_KG)
-        mass[list(self.pair)] = self.base.attached_mass_kg
-        return {"joint_stiffness": kappa, "attached_mass": mass}
-
     def to_p(self, d) -> np.ndarray:
-        """Runtime vector through the validated Params (and the per-leg overrides)."""
-        return self.model.parameters(self.to_params(d), overrides=self.overrides(d))
+        """Runtime vector of the design through the validated Params."""
+        return self.model.parameters(self.to_params(d))
 
     # ------------------------------------------------------------------ derived figures
     def total_mass_kg(self, d) -> float:
@@ -249,6 +243,13 @@ class DesignSpace:
         p = self.to_p(d)
         v = self.model.layout.unpack(p)
         return float(np.sum(v["leg_bar_mass"]) + np.sum(v["attached_mass"]) + np.sum(v["bar_mass"]))
+
+    def save_toml(self, d, path) -> Params:
+        """Write the design as a parameter file (``el-tensegrity simulate --params FILE``); returns it."""
+        from ..params import save_toml
+        P = self.to_params(d)
+        save_toml(P, path)
+        return P
 
     def other_motor_torque_limit_Nm(self, d) -> float:
         """Torque limit of the lighter motors on the four other legs, φ τ_max (N·m)."""

@@ -162,6 +162,25 @@ class JumpEvaluator:
             self._T, self._t_to = T, t_to
         return T, t_to
 
+    def evaluate_p(self, p, tau_peak: float, overrides: dict | None = None) -> dict:
+        """The same jump for a raw runtime vector ``p`` (entries in ``overrides`` replaced, e.g. perturbed
+        cable rest lengths), values only: ``rise_m``, ``apex_m``, ``rest_com_height_m``, statuses."""
+        m = self.model
+        p = np.array(p, float, copy=True)
+        for k, v in (overrides or {}).items():
+            p[m.layout.slice(k)] = v
+        rel = self._equilibrium(p, None)
+        comp = self._equilibrium(p, tau_peak, q0=rel.q if np.all(np.isfinite(rel.q)) else None)
+        x0 = np.r_[comp.q, np.zeros(m.nq)]
+        T, t_to = self._duration(x0, p)
+        xf = self.F(x0=x0, u=np.zeros((m.nu, 1)), p=p, T=T)["xf"].full().ravel()
+        apex = float(self._guards["ballistic_apex"](xf, p))
+        z_rest = float(rel.com_height_m)
+        return {"rise_m": apex - z_rest, "apex_m": apex, "rest_com_height_m": z_rest, "T_s": T,
+                "airborne": float(self._guards["lowest_node_height"](xf, p)) > 0,
+                "relaxed_status": rel.status, "compressed_status": comp.status,
+                "certified": bool(rel.certified and comp.certified)}
+
     # ------------------------------------------------------------------ the evaluation
     def evaluate(self, d, tau_peak: float, *, gradient: bool = True) -> Evaluation:
         t0 = time.perf_counter()

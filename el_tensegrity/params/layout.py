@@ -253,6 +253,17 @@ def parameter_vector(params, topology: Topology, overrides: dict | None = None,
         "motor_torque": params.motor_torque_Nm,
         "motor_torque_limit": params.motor_torque_limit_Nm,
     }
+    if params.pair_joint_stiffness_Nm_per_rad is not None or params.other_attached_mass_kg is not None:
+        pair = topology.jumping_pair(topology.default_face) if topology.default_face is not None else None
+        if pair is None:
+            raise ValueError("pair_joint_stiffness_Nm_per_rad / other_attached_mass_kg are not allowed for a "
+                             "topology whose rest face has no jumping pair: leave them None")
+        in_pair = np.isin(np.arange(nl), pair)
+        if params.pair_joint_stiffness_Nm_per_rad is not None:
+            values["joint_stiffness"] = np.where(in_pair, params.pair_joint_stiffness_Nm_per_rad,
+                                                 params.joint_stiffness_Nm_per_rad)
+        if params.other_attached_mass_kg is not None:
+            values["attached_mass"] = np.where(in_pair, params.attached_mass_kg, params.other_attached_mass_kg)
     for k, v in (overrides or {}).items():
         if k not in values:
             raise KeyError(f"override {k!r} is not a parameter vector entry; entries: {sorted(values)}")

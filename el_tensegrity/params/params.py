@@ -277,10 +277,17 @@ class Params:
     attached_mass_offset_m: float = _param(
         0.02, "m", "distance of each attached point mass from the joint along its "
         "half-bar; also < half_bar_length_m", "report sec. 2.1", ge=0)
+    other_attached_mass_kg: float | None = _param(
+        None, "kg", "attached mass of each leg outside the jumping pair of the rest face (lighter motors "
+        "for rolling); None = attached_mass_kg", "report ch. 6 (legs for jumping and for rolling)",
+        ge=0, optional=True)
     # -- springs -------------------------------------------------------------
     joint_stiffness_Nm_per_rad: float = _param(
         50.0, "N·m/rad", "torsional joint stiffness kappa (the report writes N/rad)",
         _REF21, gt=0)
+    pair_joint_stiffness_Nm_per_rad: float | None = _param(
+        None, "N·m/rad", "torsional stiffness of the two legs of the rest face's jumping pair; None = "
+        "joint_stiffness_Nm_per_rad", "report ch. 6 (legs for jumping and for rolling)", gt=0, optional=True)
     cable_stiffness_N_per_m: float = _param(
         2500.0, "N/m", "cable stiffness k (tension only)", _REF21, gt=0)
     rest_angle_deg: float = _param(
@@ -384,11 +391,16 @@ class Params:
         return self.bar_mass_kg + self.attached_mass_kg
 
     def total_mass_kg(self, n_legs: int = 6) -> float:
-        """Robot mass ``n_legs * m_leg`` [kg]. Cables are massless (3.98 kg standard)."""
+        """Robot mass ``n_legs * m_leg`` [kg]. Cables are massless (3.98 kg standard).  With
+        ``other_attached_mass_kg`` set, the two legs of the jumping pair carry ``attached_mass_kg`` and the
+        other ``n_legs − 2`` legs ``other_attached_mass_kg``."""
         if isinstance(n_legs, bool) or not isinstance(n_legs, numbers.Integral) or n_legs < 1:
             raise ParameterError(
                 f"n_legs = {n_legs!r} is not allowed: must be an integer >= 1", field="n_legs")
-        return int(n_legs) * self.leg_mass_kg
+        if self.other_attached_mass_kg is None:
+            return int(n_legs) * self.leg_mass_kg
+        n_pair = min(2, int(n_legs))
+        return n_pair * self.leg_mass_kg + (int(n_legs) - n_pair) * (self.bar_mass_kg + self.other_attached_mass_kg)
 
     @property
     def rest_angle_rad(self) -> float:
