@@ -125,3 +125,24 @@ def test_design_round_trips_through_a_toml_parameter_file(space, tmp_path):
     kappa = space.model.layout.unpack(space.to_p(d))["joint_stiffness"]
     assert sorted(np.nonzero(kappa == 42.0)[0]) == list(space.pair) and np.sum(kappa == 70.0) == 4
     assert P.pair_joint_stiffness_Nm_per_rad == 42.0
+
+
+def test_cli_codesign_rejects_an_unknown_design_variable(capsys):
+    from el_tensegrity.cli import main
+
+    assert main(["codesign", "--vars", "kappa_pair,stiffness", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "stiffness" in err and "kappa_pair" in err and "not allowed" in err
+
+
+@pytest.mark.slow
+def test_small_simultaneous_codesign_improves_the_jump_and_stays_feasible(model):
+    """Three variables (κ of the jumping pair, δ, mass position) and τ_p from table 2.2, 4 SLSQP iterations:
+    the rise grows, every constraint group and the certificate hold at the result."""
+    from el_tensegrity.codesign import check, gates, simultaneous
+
+    ev = JumpEvaluator(DesignSpace(model, ("kappa_pair", "prestrain", "mass_position")))
+    r = simultaneous(ev, max_iter=4, progress=False)
+    assert r.rise_m > r.start_rise_m + 0.02
+    assert all(g["ok"] for g in check(r.evaluation).values())
+    assert gates(r.evaluation)["certificate"]["ok"]

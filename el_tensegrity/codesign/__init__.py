@@ -2,11 +2,22 @@
 together with its jump protocol, with the apex gradient w.r.t. the design from the IDAS sensitivities of the
 integrator layer (every design variable is an entry of the runtime parameter vector ``p``).
 
-May import: :mod:`el_tensegrity.ocp`, :mod:`el_tensegrity.studies` and below.  See docs/co_design.md.
+Modules: :mod:`.design` (variables, bounds, mass model, d → Params → p), :mod:`.evaluate` (one design's
+jump with exact gradients), :mod:`.constraints` (labelled groups), :mod:`.solve` (simultaneous, nested,
+multi-start), :mod:`.verify` (tight re-simulation, contact robustness, rest-length Monte Carlo),
+:mod:`.problem` (picklable factories).  May import :mod:`el_tensegrity.ocp`, :mod:`el_tensegrity.studies`
+and below.  See docs/co_design.md.
 """
 
+from . import constraints, design, evaluate, problem, solve, verify  # noqa: F401
+from .constraints import GROUPS, MotorEnvelope, check, gates, stack  # noqa: F401
 from .design import *  # noqa: F401,F403
 from .evaluate import *  # noqa: F401,F403
-from . import design as _design, evaluate as _evaluate
+from .problem import make_evaluator, table22_starts  # noqa: F401
+from .solve import CodesignResult, multistart, nested, simultaneous  # noqa: F401
+from .verify import contact_robustness, resimulate, rest_length_montecarlo  # noqa: F401
 
-__all__ = list(_design.__all__) + list(_evaluate.__all__)
+__all__ = (list(design.__all__) + list(evaluate.__all__) +
+           ["GROUPS", "MotorEnvelope", "check", "gates", "stack", "make_evaluator", "table22_starts",
+            "CodesignResult", "multistart", "nested", "simultaneous", "contact_robustness", "resimulate",
+            "rest_length_montecarlo"])

@@ -80,15 +80,17 @@ class _Cache:
             return self.last
         try:
             e = self.ev.evaluate(z[:-1], float(z[-1]), gradient=True)
-            g, G, lo, hi, _ = stack(e, self.env)
-            viol = float(np.max(np.r_[0.0, lo - g, g - hi]))
+            g, G, lo, hi, labels = stack(e, self.env)
+            excess = np.maximum(lo - g, g - hi)
+            viol = float(max(0.0, np.max(excess)))
+            worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
             feasible = viol <= 1e-6 and gates(e)["certificate"]["ok"] and gates(e)["statics_status"]["ok"]
             if feasible and (self.best is None or e.rise_m > self.best.rise_m):
                 self.best = e
             self.history.append((len(self.history) + 1, e.rise_m, viol))
             if self.progress:
-                print(f"  eval {len(self.history):3d}: rise {e.rise_m:.4f} m, max violation {viol:.2e}, "
-                      f"{e.info['wall_s']:.1f} s", flush=True)
+                print(f"  eval {len(self.history):3d}: rise {e.rise_m:.4f} m, max violation {viol:.2e} "
+                      f"({worst}), {e.info['wall_s']:.1f} s", flush=True)
         except Exception as err:  # noqa: BLE001 — a failed solve is a point SLSQP must back off from
             e = None
             self.history.append((len(self.history) + 1, float("nan"), float("inf")))
