@@ -35,3 +35,115 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+# ------------------------------------------------------------------------------------------------ results
+def make_results(design: dict, tau_peak: float, *, out="docs/figures", history=None, n_mc: int = 50,
+                 workers: int = 2, verify_rtol: float = 1e-9, progress: bool = True) -> dict:
+    """The numbers and figures of docs/co_design.md for a co-designed ``design`` (name → value) at
+    ``tau_peak``: table 2.2 and the co-designed robot evaluated (predicted) and re-simulated with the whole
+    protocol at ``verify_rtol``, normalised sensitivities, the energy budget at take-off, the
+    contact-stiffness table and the rest-length Monte Carlo (``n_mc`` robots).  Writes
+    ``codesign_*.png`` and ``codesign_results.json`` into ``out``."""
+    import concurrent.futures as cf
+    import functools
+    import json
+    import pathlib
+
+    import numpy as np
+
+    from el_tensegrity.codesign import contact_robustness, resimulate, rest_length_montecarlo
+    from el_tensegrity.codesign.verify import energy_budget
+    from el_tensegrity.io import jsonable, write_json_atomic
+    from el_tensegrity.progress import activity
+
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = tuple(design)
+    factory = functools.partial(make_evaluator, names, None)
+    ev = factory()
+    sp = ev.space
+    d_opt = np.array([design[n] for n in names])
+    rows = {}
+    sims = {}
+    for label, d, tau in (("table 2.2, ramp-and-release", sp.x0, sp.base.motor_torque_limit_Nm),
+                          ("co-designed, ramp-and-release", d_opt, tau_peak)):
+        with activity(f"{label}: evaluation", enabled=progress):
+            e = ev.evaluate(d, tau, gradient=True)
+        p = sp.to_p(d)
+        with activity(f"{label}: re-simulation at rtol {verify_rtol:g}", enabled=progress):
+            met, res = resimulate(sp.model, p, tau, rtol=verify_rtol, return_result=True)
+        sims[label] = res
+        full = sp.full(d)
+        grad = e.rise_grad
+        sens = {n: float(grad[i] * d[i] / e.rise_m) for i, n in enumerate(names)}
+        sens["tau_peak"] = float(grad[-1] * tau / e.rise_m)
+        rows[label] = {"predicted_rise_m": e.rise_m, "resimulated_rise_m": met["apex_rise_m"],
+                       "distance_m": met.get("distance_landing_m"), "stored_energy_J": met.get("stored_energy_J"),
+                       "efficiency": met.get("efficiency"), "mass_kg": e.info["mass_kg"], "tau_peak_Nm": tau,
+                       "power_balance_relative": met["power_balance_relative"],
+                       "rests_on_face": met["rests_on_face"], "design": full,
+                       "normalised_sensitivities": sens, "budget": energy_budget(ev, e),
+                       "takeoff_s": e.info["takeoff_s"], "n_steps": met.get("n_steps")}
+    p_opt = sp.to_p(d_opt)
+    with activity("contact-stiffness robustness", enabled=progress):
+        robust = contact_robustness(sp.model, p_opt, tau_peak)
+    pool = cf.ProcessPoolExecutor(workers) if workers > 1 else None
+    try:
+        with activity(f"Monte Carlo over {n_mc} robots", enabled=progress):
+            mc = rest_length_montecarlo(factory, d_opt, tau_peak, n=n_mc, executor=pool)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    results = {"rows": rows, "contact_robustness": robust, "montecarlo": mc, "history": history}
+    write_json_atomic(out / "codesign_results.json", jsonable(results))
+    _figures(out, rows, sims, mc, history)
+    return results
+
+
+def _figures(out, rows, sims, mc, history):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for label, res in sims.items():
+        ax.plot(res.t, res.com[:, 2], label=label)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("COM height (m)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "codesign_jump.png", dpi=120)
+    plt.close(fig)
+
+    sens = rows["co-designed, ramp-and-release"]["normalised_sensitivities"]
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.barh(list(sens), list(sens.values()))
+    ax.set_xlabel("(d_i / rise) ∂rise/∂d_i at the co-designed optimum")
+    ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    fig.savefig(out / "codesign_sensitivities.png", dpi=120)
+    plt.close(fig)
+
+    fig, axs = plt.subplots(1, 2, figsize=(9, 3.2))
+    r = np.asarray(mc["rises_m"], float)
+    axs[0].hist(r[np.isfinite(r)], bins=15)
+    axs[0].axvline(mc["median_rise_m"], color="k", label="median")
+    axs[0].axvline(mc["p10_rise_m"], color="r", label="10th percentile")
+    axs[0].set_xlabel(f"apex rise (m), {mc['n']} robots, rest lengths ±{100 * mc['tol_m']:.1f} cm")
+    axs[0].legend()
+    if history:
+        h = [x for x in history if np.isfinite(x[1])]
+        feas = [x for x in h if x[2] <= 1e-6]
+        inf = [x for x in h if x[2] > 1e-6]
+        axs[1].plot([x[0] for x in feas], [x[1] for x in feas], "o", label="feasible")
+        axs[1].plot([x[0] for x in inf], [x[1] for x in inf], "x", label="infeasible")
+        axs[1].set_xlabel("evaluation")
+        axs[1].set_ylabel("predicted apex rise (m)")
+        axs[1].legend()
+    fig.tight_layout()
+    fig.savefig(out / "codesign_montecarlo_history.png", dpi=120)
+    plt.close(fig)

@@ -128,7 +128,7 @@ def stack(ev: Evaluation, envelope: MotorEnvelope | None = None):
     return g, G, lo, hi, labels
 
 
-def check(ev: Evaluation, envelope: MotorEnvelope | None = None, tol: float = 1e-6) -> dict:
+def check(ev: Evaluation, envelope: MotorEnvelope | None = None, tol: float = 1e-4) -> dict:
     """Per group: the worst margin (> 0 satisfied, in the group's unit) and whether it holds."""
     g, _, lo, hi, labels = stack(ev, envelope)
     margin = np.minimum(g - lo, hi - g)

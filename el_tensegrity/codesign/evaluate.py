@@ -253,18 +253,23 @@ class JumpEvaluator:
             "joint_heights_relaxed_m": jpos(q_r)[:, 2],
             "joint_heights_compressed_m": jpos(q_c)[:, 2],
             "joint_angles_pushoff_rad": ca.vertcat(*[ang(X[:m.nq, k]) for k in range(self.n_samples)]),
+            "x_release": ca.vertcat(q_c, zeros_v),
+            "x_rest": ca.vertcat(q_r, zeros_v),
+            "x_T": xf,
         }
         names = list(named)
         outs = [named[n] for n in names]
+        no_jac = {"x_release", "x_rest", "x_T"}  # states: values only
         fn = ca.Function("design_jump", [z], outs, ["z"], names)
         vals = {n: v.full().ravel() for n, v in zip(names, fn(zv))}
         jac = None
         if gradient:
-            J = ca.Function("design_jump_jac", [z], [ca.jacobian(ca.vertcat(*[ca.vec(o) for o in outs]), z)])
+            jn = [n for n in names if n not in no_jac]
+            J = ca.Function("design_jump_jac", [z], [ca.jacobian(ca.vertcat(*[ca.vec(named[n]) for n in jn]), z)])
             Jv = J(zv).full()
             self.n_gradients += 1
             jac, row = {}, 0
-            for n in names:
+            for n in jn:
                 k = vals[n].size
                 jac[n] = Jv[row:row + k]
                 row += k

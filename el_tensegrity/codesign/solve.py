@@ -16,6 +16,7 @@ constraints use the same total derivative.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -30,6 +31,9 @@ __all__ = ["CodesignResult", "simultaneous", "nested", "multistart", "METHODS", 
 
 TAU_MIN_NM = 5.0  #: smallest peak torque the inner problem considers (below it there is no jump)
 FAIL_OBJECTIVE = 10.0  #: objective (m, minimised: −rise) reported for a failed evaluation
+#: A constraint violated by less than this (in its own unit: m, rad, J, strain, s) counts as satisfied:
+#: 0.1 mm, 0.006°, 0.1 mJ — far below what a builder can resolve, far above SLSQP's own tolerance.
+FEAS_TOL = 1e-4
 
 
 @dataclass
@@ -45,7 +49,7 @@ class CodesignResult:
     n_evaluations: int
     n_gradients: int
     wall_s: float
-    history: list = field(default_factory=list)  #: (evaluation count, rise, max violation) per evaluation
+    history: list = field(default_factory=list)  #: (count, rise, max violation, worst group, z) per evaluation
     start_rise_m: float = float("nan")
     names: tuple = ()
 
@@ -84,16 +88,16 @@ class _Cache:
             excess = np.maximum(lo - g, g - hi)
             viol = float(max(0.0, np.max(excess)))
             worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-            feasible = viol <= 1e-6 and gates(e)["certificate"]["ok"] and gates(e)["statics_status"]["ok"]
+            feasible = viol <= FEAS_TOL and gates(e)["certificate"]["ok"] and gates(e)["statics_status"]["ok"]
             if feasible and (self.best is None or e.rise_m > self.best.rise_m):
                 self.best = e
-            self.history.append((len(self.history) + 1, e.rise_m, viol))
+            self.history.append((len(self.history) + 1, e.rise_m, viol, worst, z.tolist()))
             if self.progress:
                 print(f"  eval {len(self.history):3d}: rise {e.rise_m:.4f} m, max violation {viol:.2e} "
                       f"({worst}), {e.info['wall_s']:.1f} s", flush=True)
         except Exception as err:  # noqa: BLE001 — a failed solve is a point SLSQP must back off from
             e = None
-            self.history.append((len(self.history) + 1, float("nan"), float("inf")))
+            self.history.append((len(self.history) + 1, float("nan"), float("inf"), "failed", z.tolist()))
             if self.progress:
                 print(f"  eval {len(self.history):3d}: failed ({type(err).__name__}: {err})"[:200], flush=True)
         self.last_z, self.last = z.copy(), e
@@ -107,7 +111,8 @@ def _bounds(ev: JumpEvaluator):
     return lo, hi
 
 
-def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float):
+def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float, trust: float | None = None,
+           pass_iter: int = 3):
     """SLSQP over the ``free`` entries of z (scaled to [0, 1]); the others stay at ``z0``."""
     free = np.asarray(free)
     scale = hi - lo
@@ -147,10 +152,60 @@ def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float):
     if e0 is None:
         raise RuntimeError(f"the start design cannot be evaluated: z = {full(y0)}")
     cache.n_rows = cons(y0).size
-    res = minimize(fun, y0, jac=jac, method="SLSQP", bounds=[(0.0, 1.0)] * free.size,
-                   constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-                   options={"maxiter": max_iter, "ftol": ftol})
-    return res, full(np.clip(res.x, 0, 1))
+    if trust is None:
+        res = minimize(fun, y0, jac=jac, method="SLSQP", bounds=[(0.0, 1.0)] * free.size,
+                       constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                       options={"maxiter": max_iter, "ftol": ftol})
+        return res, full(np.clip(res.x, 0, 1))
+    # trust region around SLSQP: each pass may move at most ``r`` (scaled units) from the accepted point;
+    # a pass whose end point is feasible and better is accepted (r grows if the step reached the box), else
+    # r halves.  It keeps SLSQP's quasi-Newton steps from leaping across the box onto a barrier or a stop
+    # where the linearised constraints no longer describe the design.
+    def merit(y):
+        c = cons(y)
+        e = cache(full(y))
+        return (-e.rise_m if e is not None else FAIL_OBJECTIVE), float(max(0.0, -np.min(c))) if c.size else 0.0
+
+    def best_of_pass(k0, y_end):
+        """The best feasible point SLSQP evaluated in this pass (its end point may be slightly infeasible)."""
+        best = None
+        for h in cache.history[k0:]:
+            if np.isfinite(h[1]) and h[2] <= FEAS_TOL and (best is None or h[1] > best[1]):
+                best = h
+        if best is None:
+            return y_end
+        zb = np.asarray(best[4], float)
+        return np.clip((zb[free] - lo[free]) / scale[free], 0, 1)
+
+    y, r, it, passes = y0.copy(), float(trust), 0, 0
+    f_y, v_y = merit(y)
+    res = None
+    while it < max_iter and r >= 1e-3:
+        box = [(max(0.0, a - r), min(1.0, a + r)) for a in y]
+        k0 = len(cache.history)
+        res = minimize(fun, y, jac=jac, method="SLSQP", bounds=box,
+                       constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+                       options={"maxiter": min(pass_iter, max_iter - it), "ftol": ftol})
+        it += max(int(res.nit), 1)
+        passes += 1
+        y_new = best_of_pass(k0, np.clip(res.x, 0, 1))
+        f_new, v_new = merit(y_new)
+        better = (v_new <= FEAS_TOL and (v_y > FEAS_TOL or f_new < f_y - 1e-9)) or (v_y > FEAS_TOL and v_new < v_y)
+        if better:
+            step = float(np.max(np.abs(y_new - y)))
+            converged = step < 1e-4 or abs(f_new - f_y) < ftol * max(1.0, abs(f_y))
+            y, f_y, v_y = y_new, f_new, v_new
+            if step >= 0.9 * r:
+                r = min(2 * r, 0.5)
+            if converged and v_y <= FEAS_TOL:
+                break
+        else:
+            r *= 0.5
+    res.x, res.nit = y, it
+    res.success = bool(v_y <= FEAS_TOL and it < max_iter)
+    res.message = (f"trust-region SLSQP: {passes} passes, {it} iterations, final radius {r:.3g}"
+                   + ("" if res.success else " (iteration limit or no feasible progress)"))
+    return res, full(y)
 
 
 def _result(method, cache, res, z, t0, names, start_rise, n_iter=None) -> CodesignResult:
@@ -172,26 +227,28 @@ def _result(method, cache, res, z, t0, names, start_rise, n_iter=None) -> Codesi
 def _feasible(cache, e) -> bool:
     g, _, lo, hi, _ = stack(e, cache.env)
     gt = gates(e)
-    return bool(np.all(g >= lo - 1e-6) and np.all(g <= hi + 1e-6) and gt["certificate"]["ok"]
+    return bool(np.all(g >= lo - FEAS_TOL) and np.all(g <= hi + FEAS_TOL) and gt["certificate"]["ok"]
                 and gt["statics_status"]["ok"])
 
 
 def simultaneous(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_iter: int = 20,
-                 ftol: float = 1e-5, envelope: MotorEnvelope | None = None, progress: bool = True) -> CodesignResult:
-    """Design and the protocol's peak torque in one NLP (SLSQP, exact gradients)."""
+                 ftol: float = 1e-5, envelope: MotorEnvelope | None = None, trust: float | None = 0.1,
+                 progress: bool = True) -> CodesignResult:
+    """Design and the protocol's peak torque in one NLP (SLSQP, exact gradients; ``trust``: initial
+    trust-region radius in scaled units, None = plain SLSQP on the whole box)."""
     t0 = time.perf_counter()
     sp = evaluator.space
     lo, hi = _bounds(evaluator)
     z0 = np.r_[sp.x0 if d0 is None else np.asarray(d0, float), hi[-1] if tau0 is None else tau0]
     cache = _Cache(evaluator, envelope or MotorEnvelope(), progress)
     with activity("co-design (simultaneous)", enabled=progress):
-        res, z = _slsqp(cache, z0, lo, hi, np.arange(z0.size), max_iter, ftol)
+        res, z = _slsqp(cache, z0, lo, hi, np.arange(z0.size), max_iter, ftol, trust)
     return _result("simultaneous", cache, res, z, t0, sp.names, cache.history[0][1])
 
 
 def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_iter: int = 20,
            inner_max_iter: int = 6, ftol: float = 1e-5, envelope: MotorEnvelope | None = None,
-           progress: bool = True) -> CodesignResult:
+           trust: float | None = 0.1, progress: bool = True) -> CodesignResult:
     """Design outer (SLSQP), the ramp-and-release peak torque inner (SLSQP, warm-started)."""
     t0 = time.perf_counter()
     sp = evaluator.space
@@ -222,8 +279,9 @@ def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_
             if act:
                 i = act[0]
                 dtau = -G[i, :n] / G[i, -1]
-        e.jac = {k: v[:, :n] + np.outer(v[:, -1], dtau) if v.shape[1] == n + 1 else v for k, v in e.jac.items()}
-        e.info["dtau_dd"] = dtau
+        e = copy.copy(e)  # the inner cache keeps its own (partial-derivative) Jacobians
+        e.jac = {k: v[:, :n] + np.outer(v[:, -1], dtau) for k, v in e.jac.items()}
+        e.info = dict(e.info, dtau_dd=dtau)
         return e
 
     class _Outer(_Cache):
@@ -235,14 +293,16 @@ def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_
             if e is not None:
                 # the outer sees z = [d; τ*] with the τ-column already folded into the d-columns
                 e.jac = {k: np.c_[v, np.zeros(v.shape[0])] for k, v in e.jac.items()}
-                g, _, l, h, _ = stack(e, env)
-                viol = float(np.max(np.r_[0.0, l - g, g - h]))
-                if viol <= 1e-6 and gates(e)["certificate"]["ok"] and (self.best is None or e.rise_m > self.best.rise_m):
+                g, _, l, h, labels = stack(e, env)
+                excess = np.maximum(l - g, g - h)
+                viol = float(max(0.0, np.max(excess)))
+                worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
+                if viol <= FEAS_TOL and gates(e)["certificate"]["ok"] and (self.best is None or e.rise_m > self.best.rise_m):
                     self.best = e
-                outer_hist.append((len(outer_hist) + 1, e.rise_m, viol))
+                outer_hist.append((len(outer_hist) + 1, e.rise_m, viol, worst, e.z.tolist()))
                 if progress:
                     print(f"  outer {len(outer_hist):3d}: rise {e.rise_m:.4f} m, τ* {e.z[-1]:.2f} N·m, "
-                          f"max violation {viol:.2e}", flush=True)
+                          f"max violation {viol:.2e} ({worst})", flush=True)
             self.last_z, self.last = np.r_[d, 0.0], e
             self.history = outer_hist
             return e
@@ -250,7 +310,7 @@ def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_
     outer = _Outer(evaluator, env, False)
     z0 = np.r_[sp.x0 if d0 is None else np.asarray(d0, float), tau_star["tau"]]
     with activity("co-design (nested)", enabled=progress):
-        res, z = _slsqp(outer, z0, np.r_[lo[:n], 0.0], np.r_[hi[:n], 1.0], np.arange(n), max_iter, ftol)
+        res, z = _slsqp(outer, z0, np.r_[lo[:n], 0.0], np.r_[hi[:n], 1.0], np.arange(n), max_iter, ftol, trust)
     r = _result("nested", outer, res, z, t0, sp.names, outer_hist[0][1])
     r.tau_peak_Nm = float(r.evaluation.z[-1])
     r.message += f"; inner iterations {inner_iters}"

@@ -24,7 +24,7 @@ import numpy as np
 from ..scenarios.jumps import jump_actuation, jump_metrics, rest_state
 from ..sim import simulate
 
-__all__ = ["resimulate", "contact_robustness", "rest_length_montecarlo", "landing_face", "STIFFNESS_ENTRIES"]
+__all__ = ["resimulate", "energy_budget", "contact_robustness", "rest_length_montecarlo", "landing_face", "STIFFNESS_ENTRIES"]
 
 #: (label, runtime entry) of the contact and barrier stiffnesses scaled by :func:`contact_robustness`.
 STIFFNESS_ENTRIES = (("ground stiffness", "ground_stiffness"),
@@ -52,9 +52,10 @@ def landing_face(model, x, p, *, ground_tol_m: float = 3e-3, speed_tol_m_s: floa
 
 def resimulate(model, p, tau_peak: float, *, face=None, ramp_s: float = 0.5, hold_s: float = 1.0,
                after_release_s: float = 2.0, rtol: float = 1e-9, atol: float | None = None,
-               progress: bool = False) -> dict:
+               progress: bool = False, return_result: bool = False):
     """The whole protocol with ``simulate`` (see the module doc).  Returns the jump metrics plus
-    ``rests_on_face``, ``power_balance_relative``, ``rtol`` and the wall time."""
+    ``rests_on_face``, ``power_balance_relative``, ``rtol`` and the wall time (and the
+    :class:`~el_tensegrity.sim.SimulationResult` too with ``return_result=True``)."""
     t0 = time.perf_counter()
     face = tuple(face) if face is not None else model.topology.default_face
     atol = 1e-3 * rtol if atol is None else atol
@@ -65,7 +66,36 @@ def resimulate(model, p, tau_peak: float, *, face=None, ramp_s: float = 0.5, hol
     met = jump_metrics(model, p, res, rest_z, t_rel)
     met.update({"rtol": rtol, "atol": atol, "ramp_s": ramp_s, "hold_s": hold_s, "tau_peak_Nm": float(tau_peak),
                 "rests_on_face": landing_face(model, res.x[-1], p), "wall_s": time.perf_counter() - t0})
-    return met
+    return (met, res) if return_result else met
+
+
+def energy_budget(evaluator, ev) -> dict:
+    """Where the stored energy of an evaluation goes by the end of the push-off (J): ``U`` (eq 2.15), the
+    energy dissipated by each mechanism, the COM's translational kinetic energy at T (what lifts the robot:
+    ``½ m ż_G²`` of it becomes ``m g`` × the rise above the take-off COM height), the rest of the kinetic
+    energy (rotation and vibration: lost to the jump) and the elastic energy still stored at T relative to
+    the rest state; ``η = m g rise / U``."""
+    from ..model.dissipation import DISSIPATION_TERMS
+    from ..model.energies import POTENTIAL_TERMS
+
+    m = evaluator.model
+    p = evaluator.space.to_p(ev.z[:-1])
+    o = ev.outputs
+    E = m["energy"]
+    names = ["kinetic", *POTENTIAL_TERMS, "total"]
+    e_rest = dict(zip(names, (float(v) for v in E(o["x_rest"][:m.nq], o["x_rest"][m.nq:], p))))
+    e_T = dict(zip(names, (float(v) for v in E(o["x_T"][:m.nq], o["x_T"][m.nq:], p))))
+    _, vG, mass = m["com"](o["x_T"][:m.nq], o["x_T"][m.nq:], p)
+    vG, mass = np.asarray(vG).ravel(), float(mass)
+    ke_com = 0.5 * mass * float(vG @ vG)
+    U = float(o["stored_energy_J"][0])
+    elastic = {k: e_T[k] - e_rest[k] for k in ("cable", "torsion", "barrier", "roll", "ground", "member_contact")}
+    g = float(m.layout.unpack(p)["gravity"][0])
+    return {"stored_energy_J": U, "dissipated_J": dict(zip(DISSIPATION_TERMS, map(float, o["dissipated_J"]))),
+            "com_translation_kinetic_J": ke_com, "com_vertical_kinetic_J": 0.5 * mass * float(vG[2]) ** 2,
+            "other_kinetic_J": e_T["kinetic"] - ke_com, "elastic_left_J": elastic,
+            "gravity_gain_J": e_T["gravity"] - e_rest["gravity"], "mass_kg": mass,
+            "efficiency": mass * g * ev.rise_m / U if U > 0 else float("nan")}
 
 
 def contact_robustness(model, p, tau_peak: float, *, factors=(0.5, 2.0), rtol: float = 1e-6,
