@@ -27,7 +27,8 @@ from ..progress import activity
 from .constraints import MotorEnvelope, check, gates, stack
 from .evaluate import Evaluation, JumpEvaluator
 
-__all__ = ["CodesignResult", "simultaneous", "nested", "multistart", "METHODS", "TAU_MIN_NM"]
+__all__ = ["CodesignResult", "simultaneous", "nested", "multistart", "METHODS", "TAU_MIN_NM",
+           "RampAndReleaseInner", "FEAS_TOL"]
 
 TAU_MIN_NM = 5.0  #: smallest peak torque the inner problem considers (below it there is no jump)
 FAIL_OBJECTIVE = 10.0  #: objective (m, minimised: −rise) reported for a failed evaluation
@@ -246,42 +247,67 @@ def simultaneous(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *
     return _result("simultaneous", cache, res, z, t0, sp.names, cache.history[0][1])
 
 
+class RampAndReleaseInner:
+    """The nested method's inner problem for one design: max over the peak torque τ_p of the ramp-and-release
+    rise, s.t. the constraint groups, ``TAU_MIN_NM ≤ τ_p ≤ τ_max`` (SLSQP on one variable, warm-started from
+    the last τ*).
+
+    Any object with this call signature can replace it (the pluggable inner problem): ``inner(evaluator, d,
+    env, warm) -> (evaluation, warm)``, where the returned :class:`~.evaluate.Evaluation` carries the
+    *total* Jacobians w.r.t. ``d`` (n_d columns) at the inner optimum and ``evaluation.z[-1]`` the inner
+    optimum's peak torque."""
+
+    name = "ramp-and-release"
+
+    def __init__(self, max_iter: int = 6):
+        self.max_iter = max_iter
+        self.iterations = []
+
+    def __call__(self, evaluator: JumpEvaluator, d, env: MotorEnvelope, warm):
+        lo, hi = _bounds(evaluator)
+        n = evaluator.space.n
+        cache = getattr(self, "_cache", None)
+        if cache is None or cache.ev is not evaluator:
+            cache = self._cache = _Cache(evaluator, env, False)
+        cache.last_z = None
+        tau0 = hi[-1] if warm is None else float(warm)
+        res, z = _slsqp(cache, np.r_[d, tau0], lo, hi, [n], self.max_iter, 1e-7)
+        self.iterations.append(int(res.nit))
+        e = cache(z)
+        if e is None:
+            return None, warm
+        # total derivative through τ*(d): 0 on a bound or interior (envelope theorem), from the active row else
+        g, G, lo_g, hi_g, _ = stack(e, env)
+        dtau = np.zeros(n)
+        span = hi[-1] - lo[-1]
+        at_bound = z[-1] >= hi[-1] - 1e-6 * span or z[-1] <= lo[-1] + 1e-6 * span
+        if not at_bound:
+            act = np.nonzero((np.abs(g - lo_g) < 1e-5) | (np.abs(hi_g - g) < 1e-5))[0]
+            act = [i for i in act if abs(G[i, -1]) > 1e-12]
+            if act:
+                dtau = -G[act[0], :n] / G[act[0], -1]
+        e = copy.copy(e)  # the cache keeps its own (partial-derivative) Jacobians
+        e.jac = {k: v[:, :n] + np.outer(v[:, -1], dtau) for k, v in e.jac.items()}
+        e.info = dict(e.info, dtau_dd=dtau, inner=self.name)
+        return e, float(z[-1])
+
+
 def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_iter: int = 20,
            inner_max_iter: int = 6, ftol: float = 1e-5, envelope: MotorEnvelope | None = None,
-           trust: float | None = 0.1, progress: bool = True) -> CodesignResult:
-    """Design outer (SLSQP), the ramp-and-release peak torque inner (SLSQP, warm-started)."""
+           trust: float | None = 0.1, inner=None, progress: bool = True) -> CodesignResult:
+    """Design outer (trust-region SLSQP), the inner problem for each design (default
+    :class:`RampAndReleaseInner`, warm-started)."""
     t0 = time.perf_counter()
     sp = evaluator.space
     env = envelope or MotorEnvelope()
     lo, hi = _bounds(evaluator)
     n = sp.n
-    tau_star = {"tau": hi[-1] if tau0 is None else float(tau0)}
-    inner = _Cache(evaluator, env, False)
+    inner = inner if inner is not None else RampAndReleaseInner(inner_max_iter)
+    warm = {"w": None if tau0 is None else float(tau0)}
     outer_hist = []
-    inner_iters = []
 
     def solve_inner(d):
-        z0 = np.r_[d, tau_star["tau"]]
-        inner.last_z = None
-        res, z = _slsqp(inner, z0, lo, hi, [n], inner_max_iter, 1e-7)
-        inner_iters.append(int(res.nit))
-        e = inner(z)
-        if e is None:
-            return None
-        tau_star["tau"] = float(z[-1])
-        # total derivative through τ*(d)
-        g, G, l, h, _ = stack(e, env)
-        dtau = np.zeros(n)
-        at_bound = z[-1] >= hi[-1] - 1e-6 * (hi[-1] - lo[-1]) or z[-1] <= lo[-1] + 1e-6 * (hi[-1] - lo[-1])
-        if not at_bound:
-            act = np.nonzero((np.abs(g - l) < 1e-5) | (np.abs(h - g) < 1e-5))[0]
-            act = [i for i in act if abs(G[i, -1]) > 1e-12]
-            if act:
-                i = act[0]
-                dtau = -G[i, :n] / G[i, -1]
-        e = copy.copy(e)  # the inner cache keeps its own (partial-derivative) Jacobians
-        e.jac = {k: v[:, :n] + np.outer(v[:, -1], dtau) for k, v in e.jac.items()}
-        e.info = dict(e.info, dtau_dd=dtau)
+        e, warm["w"] = inner(evaluator, d, env, warm["w"])
         return e
 
     class _Outer(_Cache):
@@ -308,12 +334,13 @@ def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_
             return e
 
     outer = _Outer(evaluator, env, False)
-    z0 = np.r_[sp.x0 if d0 is None else np.asarray(d0, float), tau_star["tau"]]
+    z0 = np.r_[sp.x0 if d0 is None else np.asarray(d0, float), 0.0]
     with activity("co-design (nested)", enabled=progress):
         res, z = _slsqp(outer, z0, np.r_[lo[:n], 0.0], np.r_[hi[:n], 1.0], np.arange(n), max_iter, ftol, trust)
     r = _result("nested", outer, res, z, t0, sp.names, outer_hist[0][1])
     r.tau_peak_Nm = float(r.evaluation.z[-1])
-    r.message += f"; inner iterations {inner_iters}"
+    r.message += f"; inner ({getattr(inner, 'name', type(inner).__name__)}) iterations " \
+                 f"{getattr(inner, 'iterations', '?')}"
     return r
 
 
