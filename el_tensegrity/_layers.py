@@ -29,6 +29,7 @@ LAYERS: tuple[tuple[str, int, str], ...] = (
     ("codesign", 11, "robot design and jump protocol optimised together"),
     ("plotting", 12, "matplotlib figures"),
     ("animation", 12, "animations and still frames of a jump"),
+    ("plotting_runs", 12, "figures of multi-jump runs, Monte-Carlo studies, dynamic sweeps"),
     ("cli", 13, "el-tensegrity command line"),
 )
 
