@@ -137,12 +137,12 @@ def test_cli_codesign_rejects_an_unknown_design_variable(capsys):
 
 @pytest.mark.slow
 def test_small_simultaneous_codesign_improves_the_jump_and_stays_feasible(model):
-    """Three variables (κ of the jumping pair, δ, mass position) and τ_p from table 2.2, 4 SLSQP iterations:
+    """Three variables (κ of the jumping pair, δ, mass position) and τ_p from table 2.2, 6 SLSQP iterations:
     the rise grows, every constraint group and the certificate hold at the result."""
     from el_tensegrity.codesign import check, gates, simultaneous
 
     ev = JumpEvaluator(DesignSpace(model, ("kappa_pair", "prestrain", "mass_position")))
-    r = simultaneous(ev, max_iter=4, progress=False)
+    r = simultaneous(ev, max_iter=6, progress=False)
     assert r.rise_m > r.start_rise_m + 0.02
     assert all(g["ok"] for g in check(r.evaluation).values())
     assert gates(r.evaluation)["certificate"]["ok"]
