@@ -128,6 +128,22 @@ def _figures(out, rows, sims, mc, history):
     fig.savefig(out / "codesign_sensitivities.png", dpi=120)
     plt.close(fig)
 
+    plot_montecarlo_history(out, mc, history)
+
+
+def plot_montecarlo_history(out, mc, history):
+    """The Monte-Carlo histogram and the search history (feasible: every group within ``FEAS_TOL``)."""
+    import pathlib
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from el_tensegrity.codesign.solve import FEAS_TOL
+
+    out = pathlib.Path(out)
     fig, axs = plt.subplots(1, 2, figsize=(9, 3.2))
     r = np.asarray(mc["rises_m"], float)
     axs[0].hist(r[np.isfinite(r)], bins=15)
@@ -137,10 +153,10 @@ def _figures(out, rows, sims, mc, history):
     axs[0].legend()
     if history:
         h = [x for x in history if np.isfinite(x[1])]
-        feas = [x for x in h if x[2] <= 1e-6]
-        inf = [x for x in h if x[2] > 1e-6]
+        feas = [x for x in h if x[2] <= FEAS_TOL]
+        inf = [x for x in h if x[2] > FEAS_TOL]
         axs[1].plot([x[0] for x in feas], [x[1] for x in feas], "o", label="feasible")
-        axs[1].plot([x[0] for x in inf], [x[1] for x in inf], "x", label="infeasible")
+        axs[1].plot([x[0] for x in inf], [x[1] for x in inf], "x", label=f"infeasible (> {FEAS_TOL:g})")
         axs[1].set_xlabel("evaluation")
         axs[1].set_ylabel("predicted apex rise (m)")
         axs[1].legend()

@@ -146,3 +146,32 @@ def test_small_simultaneous_codesign_improves_the_jump_and_stays_feasible(model)
     assert r.rise_m > r.start_rise_m + 0.02
     assert all(g["ok"] for g in check(r.evaluation).values())
     assert gates(r.evaluation)["certificate"]["ok"]
+
+
+@pytest.mark.slow
+def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space):
+    """The OCP (release phase, envelope on) as the inner problem at table 2.2: its value is the plain release's
+    (an independent implementation of the same push-off), and its envelope-theorem gradient (∂L/∂par of the
+    OCP's graph with the multipliers of its active rows, chained with this module's dpar/dd) matches central
+    differences of the re-optimised OCP value for δ (measured 0.52430 vs 0.52410).  NOT verified, and
+    documented as open in docs/co_design.md: κ_pair, −0.020193 against −0.019233 by FD, and mass_position,
+    −0.2945 against −0.2819 (both ~5 %).  The plain-release gradient of mass_position matches its FD to 3e-4,
+    so the gap is in the OCP chain."""
+    from el_tensegrity.codesign import MotorEnvelope
+    from el_tensegrity.codesign.solve import OCPInner
+    from el_tensegrity.ocp import best_jump
+
+    names = ("kappa_pair", "prestrain", "mass_position")
+    ev = JumpEvaluator(DesignSpace(space.model, names))
+    d = ev.space.x0
+    e, z = OCPInner()(ev, d, MotorEnvelope(), None)
+    assert e.rise_m == pytest.approx(ev.evaluate(d, 50.0, gradient=False).rise_m, rel=2e-3)  # ≈ plain release
+    for i, h in ((1, 2e-3),):
+        vals = []
+        for sgn in (1, -1):
+            dd = d.copy()
+            dd[i] += sgn * h
+            vals.append(best_jump(space.model, ev.space.to_params(dd), z0=z, phase="release", knots=3, max_iter=10,
+                                  verify=False, progress=False).objective)
+        fd = (vals[0] - vals[1]) / (2 * h)
+        assert e.rise_grad[i] == pytest.approx(fd, rel=1e-2), names[i]

@@ -28,7 +28,7 @@ from .constraints import MotorEnvelope, check, gates, stack
 from .evaluate import Evaluation, JumpEvaluator
 
 __all__ = ["CodesignResult", "simultaneous", "nested", "multistart", "METHODS", "TAU_MIN_NM",
-           "RampAndReleaseInner", "FEAS_TOL"]
+           "RampAndReleaseInner", "OCPInner", "FEAS_TOL"]
 
 TAU_MIN_NM = 5.0  #: smallest peak torque the inner problem considers (below it there is no jump)
 FAIL_OBJECTIVE = 10.0  #: objective (m, minimised: −rise) reported for a failed evaluation
@@ -290,6 +290,92 @@ class RampAndReleaseInner:
         e.jac = {k: v[:, :n] + np.outer(v[:, -1], dtau) for k, v in e.jac.items()}
         e.info = dict(e.info, dtau_dd=dtau, inner=self.name)
         return e, float(z[-1])
+
+
+class OCPInner:
+    """The OCP as the nested method's inner problem: :func:`el_tensegrity.ocp.best_jump` on the release phase
+    (the torque profile after the release from the static compressed state at the hold torque τ_max),
+    warm-started from the last optimal profile ``z``.
+
+    The outer gradient is the envelope theorem: at the OCP's optimum ``z*``, ``dJ*/dd = ∂J/∂par · dpar/dd``
+    with ``par = [x0; com_rest; p]`` the OCP's parameter input (its objective is a graph of ``par``) and
+    ``dpar/dd`` from this module: ``x0 = [q_c; 0]`` and ``com_rest`` through the implicit-function theorem on
+    the same equilibria (the OCP's start state is the same contact form finding), ``p`` through
+    :meth:`~.design.DesignSpace.p_expr`.  (Exact when the OCP's active set does not change with ``d`` —
+    bounds on ``z`` included, whose multipliers do not depend on ``d``.)
+
+    The static constraint groups and the gates come from the plain-release evaluation of the same design;
+    the dynamic groups (``takes_off``, ``joint_stop``, ``contact_dissipation``) there describe the plain
+    release, while the OCP's own path and terminal groups hold at its optimum (checked: a design whose OCP
+    optimum is infeasible is reported as a failed evaluation)."""
+
+    name = "ocp"
+
+    def __init__(self, **best_jump_kw):
+        self.kw = dict(phase="release", knots=3, max_iter=10, verify=False, progress=False)
+        self.kw.update(best_jump_kw)
+        self.iterations = []
+        self.last = None
+
+    @staticmethod
+    def value_gradient_wrt_par(ocp, z, act_tol: float = 1e-6):
+        """``(J*, dJ*/dpar)`` at the OCP optimum ``z``: the envelope theorem with the multipliers of the active
+        constraint rows and z-bounds, from least squares on ``∇_z J = Σ_A μ_i ∇_z g_i + Σ_B ν_j e_j``;
+        ``dJ*/dpar = ∂J/∂par − Σ_A μ_i ∂g_i/∂par`` (the bounds on z do not depend on par)."""
+        import casadi as ca
+
+        zs, pars, J, cs, _ = ocp.single_shooting_graph()
+        G = cs.expression()
+        lbg, ubg = np.asarray(cs.lb, float), np.asarray(cs.ub, float)
+        par = np.asarray(ocp.par, float)
+        Jv, Gv, dJz, dGz = (v.full() for v in ca.Function("ocp_kkt", [zs, pars],
+                                                           [J, G, ca.jacobian(J, zs), ca.jacobian(G, zs)])(z, par))
+        Gv = Gv.ravel()
+        tol = act_tol * np.maximum(1.0, np.abs(np.where(np.isfinite(lbg), lbg, ubg)))
+        act = np.nonzero((np.isfinite(lbg) & (Gv <= lbg + tol)) | (np.isfinite(ubg) & (Gv >= ubg - tol)))[0]
+        lbz, ubz = ocp.bounds()
+        bz = np.nonzero((z <= lbz + act_tol) | (z >= ubz - act_tol))[0]
+        A = np.hstack([dGz[act].T, np.eye(z.size)[:, bz]]) if (act.size or bz.size) else np.zeros((z.size, 0))
+        mu = np.linalg.lstsq(A, dJz.ravel(), rcond=None)[0][:act.size] if A.shape[1] else np.zeros(0)
+        lam = ca.MX.sym("mu", act.size)
+        Lag = J - (ca.dot(lam, G[act.tolist()]) if act.size else 0)
+        dL = ca.Function("ocp_dL", [zs, pars, lam], [ca.jacobian(Lag, pars)])(z, par, mu).full()
+        return Jv, dL
+
+    def __call__(self, evaluator: JumpEvaluator, d, env: MotorEnvelope, warm):
+        import casadi as ca
+
+        from ..ocp import best_jump
+
+        sp, m = evaluator.space, evaluator.model
+        n = sp.n
+        r = best_jump(m, sp.to_params(d), z0=warm, **self.kw)
+        self.last = r
+        self.iterations.append(r.solver.get("iterations"))
+        if r.constraints.get("failed"):  # the OCP's optimum violates one of its groups
+            return None, warm
+        ocp = r.ocp
+        Jv, dJ = self.value_gradient_wrt_par(ocp, np.asarray(r.z, float))
+        tau = float(ocp.hold_torque)
+        e = evaluator.evaluate(d, tau, gradient=True)
+        dq_c = evaluator.equilibrium_sensitivity(e.compressed, d, tau, True)[:, :n]
+        dq_r = evaluator.equilibrium_sensitivity(e.relaxed, d, tau, False)[:, :n]
+        dsym = ca.SX.sym("d", n)
+        dp = ca.Function("dp", [dsym], [ca.jacobian(sp.p_expr(dsym), dsym)])(d).full()
+        q, pp = ca.SX.sym("q", m.nq), ca.SX.sym("p", m.layout.size)
+        com = m["com"](q, ca.DM.zeros(m.nq), pp)[0]
+        Cq, Cp = (v.full() for v in ca.Function("dcom", [q, pp], [ca.jacobian(com, q), ca.jacobian(com, pp)])(
+            e.relaxed.q, sp.to_p(d)))
+        dpar = np.vstack([dq_c, np.zeros((m.nq, n)), Cq @ dq_r + Cp @ dp, dp])
+        plain = e.rise_m
+        e = copy.copy(e)
+        e.jac = {k: v[:, :n] for k, v in e.jac.items()}  # τ is the OCP's hold torque: not a variable here
+        e.jac["rise_m"] = dJ @ dpar
+        e.rise_m = float(Jv.ravel()[0])
+        e.outputs = dict(e.outputs, rise_m=np.array([e.rise_m]))
+        e.info = dict(e.info, inner=self.name, ocp_z=np.asarray(r.z, float).tolist(), ocp_converged=r.converged,
+                      plain_release_rise_m=plain)
+        return e, np.asarray(r.z, float)
 
 
 def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_iter: int = 20,
