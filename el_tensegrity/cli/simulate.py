@@ -133,19 +133,20 @@ def _run_profile(args) -> int:
     t0 = time.perf_counter()
     t_end = float(prof.t_s[-1]) + 1.0
     mode = "interpreted" if args.interpreted else "compiled"
-    rtol = args.rtol if args.rtol is not None else 1e-6  # the replay's tolerance (before --accuracy existed)
-    res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, rtol=rtol, power_tol=args.power_tol,
-                   progress=True)
+    accuracy = args.accuracy or "default"
+    res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
+                   power_tol=args.power_tol, progress=True)
     t_rel = prof.t_release_s if prof.t_release_s is not None else 0.0
     rest_z = prof.start.get("rest_com_height_m")  # the producer's rest state (form found), else the settled one
     rest_z = float(model["com"](x_rest[:model.nq], x_rest[model.nq:], pv)[0][2]) if rest_z is None else float(rest_z)
     m = jump_metrics(model, pv, res, rest_z, t_rel, x_rest=x_rest)
     m.update({"scenario": "torque-profile", "torque_profile": str(args.torque_profile), "fidelity": args.fidelity,
-              "mode": mode, "rtol": rtol, "wall_time_s": time.perf_counter() - t0,
+              "mode": mode, "accuracy": accuracy, "rtol": args.rtol, "wall_time_s": time.perf_counter() - t0,
               "profile_metrics": prof.metrics,
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
     print(f"el-tensegrity simulate: torque profile {args.torque_profile} ({len(prof.t_s)} knots, "
-          f"{prof.duration_s:.3f} s, start {prof.start['state']}; rtol {rtol:g})")
+          f"{prof.duration_s:.3f} s, start {prof.start['state']}; accuracy {accuracy}"
+          + (f", rtol {args.rtol:g})" if args.rtol is not None else ")"))
     pred = (prof.metrics.get("predicted") or {}).get("apex_rise_m")
     print(f"  apex rise {m['apex_rise_m'] * 100:.2f} cm" + (f" (the profile's prediction {pred * 100:.2f} cm)"
                                                            if pred is not None else "")
