@@ -18,7 +18,7 @@ and after each figure is recorded, because the 2 cores are shared):
   jump's wall seconds per simulated second (≈ 1 when a controller run costs what its simulated time costs;
   a landed robot rolling and swaying costs more per second than a robot at rest).
 * ``montecarlo_jumps_per_min`` — throughput of :func:`el_tensegrity.studies.monte_carlo` (default spec:
-  settle, one controller jump, up to 6 s to come to rest) on a local process pool of 2 workers.
+  rest state, one controller jump, up to 6 s to come to rest) on a local process pool of 2 workers.
 * ``montecarlo_wall_per_jump_s`` — wall seconds per jump with 2 workers; ``baseline`` = the same study with
   1 worker, so ``ratio`` = the speed-up from 1 to 2 workers; ``montecarlo_speedup`` is that speed-up as
   its own figure (``target`` 1.8 on 2 cores, a lower bound).
