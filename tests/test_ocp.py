@@ -224,10 +224,19 @@ def test_multiple_shooting_reaches_the_single_shooting_optimum(model, params, re
 
 @pytest.mark.slow
 def test_multistart_through_an_executor(model, params, release_ocp):
-    from concurrent.futures import ThreadPoolExecutor
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
-    with ThreadPoolExecutor(2) as ex:
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
         r = best_jump(model, params, ocp=release_ocp, starts=3, seed=3, executor=ex, max_iter=4, verify=False,
                       progress=False)
     assert len(r.starts) == 3 and all(math.isfinite(s["objective"]) for s in r.starts)
     assert r.objective == max(s["objective"] for s in r.starts if s.get("feasible"))
+
+
+def test_multistart_refuses_a_thread_pool(model, params, release_ocp):
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as ex, pytest.raises(ValueError, match="ThreadPoolExecutor is not supported"):
+        best_jump(model, params, ocp=release_ocp, starts=2, seed=3, executor=ex, max_iter=1, verify=False,
+                  progress=False)

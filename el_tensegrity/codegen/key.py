@@ -45,7 +45,7 @@ BLOCK_INSTRUCTIONS = 120_000
 DEFAULT_DERIVATIVES: dict[str, tuple[str, ...]] = {"ode": ("jac", "fwd", "adj")}
 DERIVATIVE_KINDS = ("jac", "fwd", "adj")
 #: How derivatives are generated: ``"structured"`` — from the model's element structure
-#: (:mod:`el_tensegrity.codegen.structured`; for the functions of :data:`STRUCTURED_FUNCTIONS` of a model that
+#: (:mod:`el_tensegrity.codegen.structured`; for the functions of ``STRUCTURED_FUNCTIONS`` of a model that
 #: has it, the others as ``"symbolic"``); ``"symbolic"`` — CasADi's AD of the whole Function (column blocks).
 JACOBIANS = ("structured", "symbolic")
 #: The Functions whose derivatives the element structure provides.

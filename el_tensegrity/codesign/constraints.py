@@ -1,19 +1,21 @@
 """The co-design's constraints as labelled groups, each ``lower ≤ g(z) ≤ upper`` with its Jacobian from
 the same evaluation (:class:`~.evaluate.Evaluation`), so an infeasible design names the group that failed.
 
-| group | g | bound | why |
-|---|---|---|---|
-| ``prestress_relaxed`` / ``prestress_compressed`` | every cable's strain ``l/l0 − 1`` | ≥ ``MIN_CABLE_STRAIN`` | no slack cable (a tensegrity's integrity) |
-| ``clearance_relaxed`` / ``clearance_compressed`` | every joint's height above the ground | ≥ ``MIN_CLEARANCE_M`` | the joint must not touch the ground (report figs 2.13/2.14) |
-| ``joint_limits`` | compressed joint angles − (α_min + 5°); α_max − relaxed joint angles | ≥ 0 | the statics' collapse rule (within 5° of the lower stop) and the spring's stop |
-| ``takes_off`` | lowest node height at the end of the push-off | ≥ 1e-4 m | the ballistic apex is the apex only in flight |
-| ``joint_stop`` | joint-stop barrier energy at every push-off sample | ≤ ``MAX_BARRIER_ENERGY_J`` | 1 J ⇔ ≈ 1.3° into the 160° stop: a design may touch the stop, not slam it |
-| ``contact_dissipation`` | energy dissipated by ground damping, friction and member damping up to T, minus ``MAX_CONTACT_LOSS`` × U | ≤ 0 | a jump must not live on a contact artefact |
-| ``motor_envelope`` | ramp time needed by the DC gear-motor envelope (quasi-static ramp to τ_p) − ``MAX_RAMP_S`` | ≤ 0 | the report's 0.5 s ramp; a soft leg that folds fast needs a slow ramp |
+The groups::
+
+    | group | g | bound | why |
+    |---|---|---|---|
+    | ``prestress_relaxed`` / ``prestress_compressed`` | every cable's strain ``l/l0 − 1`` | ≥ ``MIN_CABLE_STRAIN`` | no slack cable (a tensegrity's integrity) |
+    | ``clearance_relaxed`` / ``clearance_compressed`` | every joint's height above the ground | ≥ ``MIN_CLEARANCE_M`` | the joint must not touch the ground (report figs 2.13/2.14) |
+    | ``joint_limits`` | compressed joint angles − (α_min + 5°); α_max − relaxed joint angles | ≥ 0 | the statics' collapse rule (within 5° of the lower stop) and the spring's stop |
+    | ``takes_off`` | lowest node height at the end of the push-off | ≥ 1e-4 m | the ballistic apex is the apex only in flight |
+    | ``joint_stop`` | joint-stop barrier energy at every push-off sample | ≤ ``MAX_BARRIER_ENERGY_J`` | 1 J ⇔ ≈ 1.3° into the 160° stop: a design may touch the stop, not slam it |
+    | ``contact_dissipation`` | energy dissipated by ground damping, friction and member damping up to T, minus ``MAX_CONTACT_LOSS`` × U | ≤ 0 | a jump must not live on a contact artefact |
+    | ``motor_envelope`` | ramp time needed by the DC gear-motor envelope (quasi-static ramp to τ_p) − ``MAX_RAMP_S`` | ≤ 0 | the report's 0.5 s ramp; a soft leg that folds fast needs a slow ramp |
 
 The certificate (the reduced Hessian's smallest eigenvalue positive, ``statics``) is a gate, not a smooth
 constraint: every evaluation reports it (:func:`gates`), and an optimiser's result is accepted only if it
-holds.  "Still rests on a face after landing" needs the landing simulated: :mod:`.verify` checks it on the
+holds.  "Still rests on a face after landing" needs the landing simulated: :mod:`el_tensegrity.codesign.verify` checks it on the
 chosen design.
 """
 

@@ -59,7 +59,7 @@ class DesignVariable:
 
 
 #: Every design variable the co-design knows.  Bounds are physical (what can be bought or built), not
-#: numerical conveniences; the constraints (:mod:`.constraints`) decide feasibility inside them.
+#: numerical conveniences; the constraints (:mod:`el_tensegrity.codesign.constraints`) decide feasibility inside them.
 DESIGN_VARIABLES: dict[str, DesignVariable] = {v.name: v for v in (
     DesignVariable("kappa_pair", "N·m/rad", 15.0, 150.0,
                    "torsion stiffness κ of the two legs of the jumping pair",

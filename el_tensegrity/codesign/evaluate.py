@@ -52,7 +52,7 @@ class Evaluation:
 
     z: np.ndarray
     rise_m: float
-    outputs: dict  #: name -> value array (constraint inputs, see :mod:`.constraints`)
+    outputs: dict  #: name -> value array (constraint inputs, see :mod:`el_tensegrity.codesign.constraints`)
     jac: dict | None  #: name -> (len(value), n_z) Jacobian, or None
     relaxed: object  #: statics Equilibrium (relaxed, on the contact ground)
     compressed: object  #: statics Equilibrium at τ_p

@@ -3,7 +3,7 @@ inner problem solved for each design, warm-started), both with SciPy SLSQP on ex
 (:mod:`.evaluate`), and a multi-start through any ``concurrent.futures.Executor``.
 
 Variables are scaled to the unit box of their physical bounds.  The objective is the apex COM rise above
-rest (m); the constraints are the groups of :mod:`.constraints`.  An evaluation that fails (a static solve
+rest (m); the constraints are the groups of :mod:`el_tensegrity.codesign.constraints`.  An evaluation that fails (a static solve
 that does not converge, an integration that fails) is reported to SLSQP as a large objective and violated
 constraints, so its line search backs off.
 

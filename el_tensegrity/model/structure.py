@@ -343,7 +343,7 @@ def evaluate(model, st: Structure, x, u, p) -> tuple[np.ndarray, np.ndarray]:
 
 
 def check(model, st: Structure, x, u, p, rtol: float = 1e-9) -> float:
-    """Largest relative difference between :func:`evaluate` and ``ode_power`` at ``(x, u, p)``."""
+    """Largest relative difference between ``evaluate`` and ``ode_power`` at ``(x, u, p)``."""
     xd, pw = evaluate(model, st, x, u, p)
     ref_xd, ref_pw = (o.full().ravel() for o in model.functions["ode_power"](x, u, p))
     scale = max(1.0, float(np.max(np.abs(ref_xd))), float(np.max(np.abs(ref_pw))))

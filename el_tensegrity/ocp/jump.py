@@ -15,6 +15,8 @@ constraint group holds *and* (if verified) the re-simulated apex agrees with the
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import math
 import time
 from dataclasses import dataclass, field
@@ -243,6 +245,10 @@ def best_jump(model, params, *, phase: str = "whole", actuator: str | None = Non
     solve_kw = {"solver": solver, "hessian": hessian, "max_iter": max_iter, "tol": tol, "progress": progress}
     first = base["z"] if z0 is None else np.clip(np.asarray(z0, float).ravel(), *ocp.bounds())
     zs = [first] + random_starts(ocp, starts - 1, seed)
+    if len(zs) > 1 and isinstance(executor, ThreadPoolExecutor):
+        raise ValueError("executor: a ThreadPoolExecutor is not supported for the multi-start (each worker "
+                         "rebuilds and loads the compiled problem; a thread pool was seen to hang): use a "
+                         "ProcessPoolExecutor, a Dask client's executor or executor=None (serial)")
     runs: list = [None] * len(zs)
     runs[0] = _run_start(tr, zs[0], solve_kw, f"start 1/{len(zs)}")
     if len(zs) > 1:

@@ -7,7 +7,7 @@ it into an NLP.  Everything numeric that co-design may vary is an *input* of the
 
 — the start state, the rest-state COM the objective is measured from, and the runtime parameter vector
 (:mod:`el_tensegrity.params.layout`; the torque bound and the envelope come from its ``motor_*`` entries,
-the joint limits from ``joint_min/max``).  :meth:`JumpOCP.parameters` fills ``par`` for a parameter set
+the joint limits from ``joint_min/max``).  :meth:`JumpOCP.set_parameters` fills ``par`` for a parameter set
 (form finding of the start state on the same model), so a nearby parameter set warm-starts the same solver.
 
 The problem (``z`` the decision vector of :class:`~el_tensegrity.ocp.profile.JumpProfile`):
@@ -213,7 +213,7 @@ class JumpOCP:
 
     def set_parameters(self, params) -> np.ndarray:
         """Make ``params`` (a Params or a vector ``p``) the problem's parameters (:meth:`start_state`); returns
-        ``par`` and keeps it as :attr:`par`."""
+        ``par`` and keeps it as ``par``."""
         st = self.start_state(params)
         self.tau_max, self.hold_torque = st["tau_max"], st["hold_torque"]
         self.p, self.q_rest, self.com_rest, self.x0, self.par = st["p"], st["q_rest"], st["com_rest"], st["x0"], st["par"]
