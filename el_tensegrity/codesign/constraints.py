@@ -58,7 +58,7 @@ class MotorEnvelope:
     def ramp_time(self, tau_peak: float, dalpha_dtau: float) -> tuple[float, np.ndarray]:
         """Shortest linear ramp 0 → ``tau_peak`` for which the quasi-static joint speed
         ``ω = |dα/dτ| τ_p / T_r`` stays inside the envelope at the end of the ramp, and its derivative
-        w.r.t. (tau_peak, |dα/dτ|)."""
+        w.r.t. ``(tau_peak, |dα/dτ|)``."""
         w_max = self.max_speed(tau_peak)
         T = abs(dalpha_dtau) * tau_peak / w_max
         eps = 1e-6 * max(tau_peak, 1.0)

@@ -4,19 +4,19 @@ infeasibility report says *which* physical requirement failed, and by how much.
 The groups an OCP of this package builds (:class:`~el_tensegrity.ocp.problem.JumpOCP`; rows are evaluated at
 every integrator output sample, not only at the knots):
 
-=====================  ===================================================================  ===============
-group                  rows                                                                 unit of excess
-=====================  ===================================================================  ===============
-``motor_speed_line``   DC-motor torque–speed line in the driving quadrant, per motor and    (normalised)
-                       sample (:mod:`~el_tensegrity.ocp.actuators`)
-``motor_power``        ``|τ s| ≤ P_max`` per motor and sample                               (normalised)
-``joint_angle_limits`` ``α_min − tol ≤ α ≤ α_max + tol`` for every leg and sample           rad
-``joint_clearance``    lowest joint height ≥ the clearance bound while in stance            m
-``no_slip``            (optional) ``F_n (|v_T|² − v_max²) ≤ 0`` for every node and sample     (normalised)
-``airborne``           lowest node height at the end of the push-off ≥ ε (the ballistic     m
-                       apex of that state is then the apex)
-``continuity``         multiple shooting: stage end state = next stage's start state       (scaled state)
-=====================  ===================================================================  ===============
+======================  ==================================================================  ==============
+group                   rows                                                                unit of excess
+======================  ==================================================================  ==============
+``motor_speed_line``    DC-motor torque–speed line in the driving quadrant, per motor and   (normalised)
+                        sample (:mod:`~el_tensegrity.ocp.actuators`)
+``motor_power``         ``|τ s| ≤ P_max`` per motor and sample                              (normalised)
+``joint_angle_limits``  ``α_min − tol ≤ α ≤ α_max + tol`` for every leg and sample          rad
+``joint_clearance``     lowest joint height ≥ the clearance bound while in stance           m
+``no_slip``             (optional) ``F_n (|v_T|² − v_max²) ≤ 0`` for every node and sample  (normalised)
+``airborne``            lowest node height at the end of the push-off ≥ ε (the ballistic    m
+                        apex of that state is then the apex)
+``continuity``          multiple shooting: stage end state = next stage's start state       (scaled state)
+======================  ==================================================================  ==============
 
 The torque bounds (``0 ≤ τ ≤ τ_max`` / ``|τ| ≤ τ_max``) are bounds on the decision variables (exact for a
 piecewise-linear profile) and reported as the group ``torque_bounds``.

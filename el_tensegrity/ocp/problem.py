@@ -10,7 +10,7 @@ it into an NLP.  Everything numeric that co-design may vary is an *input* of the
 the joint limits from ``joint_min/max``).  :meth:`JumpOCP.set_parameters` fills ``par`` for a parameter set
 (form finding of the start state on the same model), so a nearby parameter set warm-starts the same solver.
 
-The problem (``z`` the decision vector of :class:`~el_tensegrity.ocp.profile.JumpProfile`):
+The problem (``z`` the decision vector of :class:`~el_tensegrity.ocp.profile.JumpProfile`)::
 
     maximise   J(x(T_end)) = w_h · h_apex + w_d · d          (default w_h = 1, w_d = 0)
     subject to the model's dynamics through IDAS (el_tensegrity.sim.integrator, one call per knot interval),

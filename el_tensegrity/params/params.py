@@ -572,7 +572,8 @@ def _build_class_doc() -> str:
         ":data:`CROSS_RULES` and raise :class:`ParameterError` on a violation.",
         "Ints are accepted and stored as floats.",
         "",
-        "Attributes (name: allowed range -- meaning [reference]):",
+        "Attributes (name: allowed range -- meaning [reference])::",
+        "",
     ]
     defaults = {f.name: f.default for f in dataclasses.fields(Params)}
     for name, rule in FIELD_RULES.items():
@@ -580,7 +581,8 @@ def _build_class_doc() -> str:
         allowed = rule.describe().removeprefix("must be ")
         lines.append(f"    {name} = {defaults[name]!r}: {allowed} -- {rule.doc}{ref}")
     lines.append("")
-    lines.append("Cross-field rules:")
+    lines.append("Cross-field rules::")
+    lines.append("")
     for r in CROSS_RULES:
         lines.append(f"    {r.name} {r.op} {r.bound_desc}")
     return "\n".join(lines)
