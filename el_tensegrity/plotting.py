@@ -103,8 +103,8 @@ def plot_jump(res, metrics, path) -> None:
 def plot_sweep(result, path, metrics, title: str | None = None):
     """PNG of a :class:`~el_tensegrity.studies.sweep.SweepResult`: each of ``metrics`` (record keys; those
     missing are skipped, and with none left the first six numeric columns are drawn) against the first swept
-    parameter, one curve per value of the second.  Points whose status is not 'converged' are hollow
-    markers; a missing value (e.g. U or h of a collapsed point) leaves a gap.  Written atomically; returns
+    parameter, one curve per value of the second.  Points whose status is not 'converged' (or that raised)
+    are hollow markers the curve does not join; a missing value (e.g. U or h of a collapsed point) leaves a gap.  Written atomically; returns
     the path."""
     from pathlib import Path
 
@@ -126,7 +126,7 @@ def plot_sweep(result, path, metrics, title: str | None = None):
         x = np.asarray(x0, float)
     except (TypeError, ValueError):
         x = np.arange(len(x0), dtype=float)
-    ok = np.array([s == "converged" for s in result.statuses()]).reshape(result.shape)
+    ok = np.array([s in ("converged", None) for s in result.statuses()]).reshape(result.shape)  # None: no status
     for ax, key in zip(axes.flat, metrics):
         Y = result.table(key)
         if Y.ndim == 1:
@@ -134,7 +134,7 @@ def plot_sweep(result, path, metrics, title: str | None = None):
         else:
             OK, labels = ok, [f"{result.names[1]} = {v:g}" for v in result.values[1]]
         for j in range(Y.shape[1]):
-            line, = ax.plot(x, Y[:, j], "-", label=labels[j])
+            line, = ax.plot(x, np.where(OK[:, j], Y[:, j], np.nan), "-", label=labels[j])  # no line through failed points
             ax.plot(x[OK[:, j]], Y[OK[:, j], j], "o", color=line.get_color(), ms=3.5)
             ax.plot(x[~OK[:, j]], Y[~OK[:, j], j], "o", mfc="none", color=line.get_color(), ms=5)
         ax.set_xlabel(result.names[0])

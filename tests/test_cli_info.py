@@ -27,15 +27,16 @@ def test_info_json(tmp_path, capsys):
 
 
 def test_info_exits_1_when_the_energy_check_fails(tmp_path, capsys):
-    """A tolerance the passive run cannot meet (its drift is ~1e-11 over 0.05 s): the physics says no, so
-    the exit code is 1, stderr says which check failed, and the JSON records it."""
+    """A tolerance the passive run cannot meet (its drift is ~1e-11 over 0.05 s; 1e-13 is inside the
+    allowed range): the physics says no, so the exit code is 1, stderr says which check failed, and the JSON
+    records it."""
     out = tmp_path / "info.json"
-    assert main(["info", "--duration", "0.05", "--energy-tol", "1e-16", "--json", str(out)]) == 1
+    assert main(["info", "--duration", "0.05", "--energy-tol", "1e-13", "--json", str(out)]) == 1
     err = capsys.readouterr().err
     assert "CHECK FAILED: energy_drift_rel" in err and "constraint_error" not in err
     c = json.loads(out.read_text())["checks"]
-    assert c["energy_drift_rel"]["passed"] is False and c["energy_drift_rel"]["tolerance"] == 1e-16
-    assert c["energy_drift_rel"]["value"] > 1e-16 and c["constraint_error_max_m"]["passed"] is True
+    assert c["energy_drift_rel"]["passed"] is False and c["energy_drift_rel"]["tolerance"] == 1e-13
+    assert c["energy_drift_rel"]["value"] > 1e-13 and c["constraint_error_max_m"]["passed"] is True
 
 
 def test_info_lumped_standard(tmp_path):
@@ -58,8 +59,9 @@ def test_info_params_file(tmp_path):
 
 @pytest.mark.parametrize("argv, message", [
     (["info", "--preset", "huge"], "huge"),
-    (["info", "--duration", "-1"], "--duration = -1.0"),
-    (["info", "--energy-tol", "0"], "--energy-tol = 0.0"),
+    (["info", "--duration", "-1"], "argument --duration: '-1' is not allowed: must be a finite number in (0, 1000]"),
+    (["info", "--duration", "nan"], "argument --duration: 'nan' is not allowed"),
+    (["info", "--energy-tol", "0"], "argument --energy-tol: '0' is not allowed: must be a finite number in [1e-14, 0.01]"),
 ])
 def test_info_bad_input(argv, message, capsys):
     assert main(argv) == 2

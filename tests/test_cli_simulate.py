@@ -62,8 +62,9 @@ def test_simulate_settle_with_a_tolerance_it_cannot_meet_exits_1(tmp_path, capsy
 @pytest.mark.parametrize("argv, message", [
     (["simulate", "--torque", "80"], "--torque = 80.0 n·m is not allowed"),
     (["simulate", "--torque", "nan"], "--torque = nan"),
-    (["simulate", "--rtol", "0"], "--rtol = 0.0 is not allowed"),
-    (["simulate", "--power-tol", "-1"], "--power-tol = -1.0 is not allowed"),
+    (["simulate", "--rtol", "0"], "argument --rtol: '0' is not allowed: must be a finite number in [1e-12, 0.001]"),
+    (["simulate", "--rtol", "0.9"], "argument --rtol: '0.9' is not allowed"),
+    (["simulate", "--power-tol", "-1"], "argument --power-tol: '-1' is not allowed"),
 ])
 def test_simulate_bad_input(argv, message, capsys):
     assert main(argv) == 2  # refused before anything is built or compiled

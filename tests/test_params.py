@@ -9,13 +9,14 @@ import tempfile
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from el_tensegrity.params import params as P
 from el_tensegrity.params import (
     CROSS_RULES,
     FIELD_RULES,
+    ImplausibleParameters,
     PRESETS,
     ParameterError,
     Params,
@@ -478,7 +479,7 @@ def random_params(draw):
     jmax = draw(st.floats(1.0, 180.0, **_finite))
     mu_s = draw(st.floats(0.0, 2.0, **_finite))
     limit = draw(st.floats(1e-3, 500.0, **_finite))
-    return Params(
+    values = dict(
         leg_length_m=leg,
         bar_radius_m=draw(st.floats(1e-4, 0.0124, **_finite)),
         attached_mass_offset_m=draw(st.floats(0.0, 0.0249, **_finite)),
@@ -498,6 +499,10 @@ def random_params(draw):
         stabilisation_rate_per_s=draw(st.floats(0.0, 1e4, **_finite)),
         cable_smoothing_m=draw(st.floats(1e-9, 1.0, **_finite)),
     )
+    try:
+        return Params(**values)
+    except ImplausibleParameters:  # e.g. a 0.1 mm bar holding 0.6 kg at its joint: not a valid design
+        assume(False)
 
 
 @settings(max_examples=60, deadline=None)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from ..statics.faces import BCS
-from ._common import add_params_arguments, load_params, write_json_atomic
+from ._common import (add_bounds_arguments, add_params_arguments, check_output, describe_params, load_params, number,
+                      params_source, run_limits, write_json_atomic)
 
 NAME = "formfind"
 HELP = ("static equilibrium standing on a face (relaxed and with the motor torque on the jumping pair): joint "
@@ -24,7 +25,7 @@ def parse_face(text):
 
 def add_arguments(ap) -> None:
     add_params_arguments(ap)
-    ap.add_argument("--torque", type=float, default=None, metavar="N·m",
+    ap.add_argument("--torque", type=number(unit="N·m"), default=None, metavar="N·m",
                     help="motor torque on each leg of the jumping pair (> 0 closes the joint; default: the "
                          "parameter set's motor_torque_Nm; 0 = relaxed state only)")
     ap.add_argument("--face", default=None, metavar="i,j,k",
@@ -35,6 +36,7 @@ def add_arguments(ap) -> None:
                     help="support: the report's boundary condition (face nodes held at z = 0); contact: the "
                          "model's penalty ground (default support)")
     ap.add_argument("--json", metavar="PATH", help="write the full result as JSON (atomically)")
+    add_bounds_arguments(ap, steps=False)
 
 
 def _figure(res, value: float, fmt: str) -> str:
@@ -43,20 +45,26 @@ def _figure(res, value: float, fmt: str) -> str:
 
 
 def run(args) -> int:
+    from ..sim.limits import check_wall
     from ..statics import formfind
 
     params = load_params(args)
     face = None if args.face is None else parse_face(args.face)
     if args.torque is not None and abs(args.torque) > params.motor_torque_limit_Nm:
-        raise ValueError(f"--torque = {args.torque:g} N·m is not allowed: |torque| must be <= "
-                         f"motor_torque_limit_Nm = {params.motor_torque_limit_Nm:g} N·m")
-    res = formfind(params, args.torque, fidelity=args.fidelity, bc=args.bc, face=face)
+        raise ValueError(f"--torque = {args.torque!r} N·m is not allowed: |torque| must be <= "
+                         f"motor_torque_limit_Nm = {params.motor_torque_limit_Nm!r} N·m")
+    if args.json:
+        check_output(args.json, "--json")
+    with run_limits(args) as limits:
+        res = formfind(params, args.torque, fidelity=args.fidelity, bc=args.bc, face=face)
+        check_wall("formfind", limits)  # IPOPT's iterations are bounded; the wall limit is checked after
     r, c = res.relaxed, res.compressed
     face = r.face
     labels = r.leg_labels
     pair = (f", jumping pair legs {' and '.join(labels[k] for k in res.jumping_legs)}" if res.jumping_legs else "")
     print(f"form finding: {args.fidelity} legs, bc {args.bc}, face {face} (report nodes "
           f"{[i + 1 for i in face]}){pair}, overall status: {res.status}")
+    print(f"  {describe_params(args)}")
     for nm, s in (("relaxed", r), ("compressed", c)):
         if s is None:
             continue
@@ -81,6 +89,7 @@ def run(args) -> int:
     if args.json:
         data = res.to_dict()
         data["params"] = params.to_dict()
+        data["params_source"] = params_source(args)
         data["fidelity"], data["bc"], data["face"] = args.fidelity, args.bc, list(face)
         write_json_atomic(args.json, data)
         print(f"  wrote {args.json}")

@@ -2,18 +2,24 @@
 
 Exit code 1 when the check fails: the relative energy drift of the passive, undamped run above
 ``--energy-tol`` or its largest rigid-member constraint error above ``--constraint-tol`` (the JSON's
-``checks`` says which).
+``checks`` says which), or when the run reaches a bound (``--max-wall``, ``--max-steps-per-second``).
 """
 
 from __future__ import annotations
 
 from ._checks import check as check_, report, summary_line
-from ._common import add_params_arguments, load_params, write_json_atomic
+from ._common import (add_bounds_arguments, add_params_arguments, check_output, describe_params, load_params,
+                      number, params_source, run_limits, write_json_atomic)
 
 #: Default tolerances: the passive run (CVODES Adams, rtol 1e-11) conserves energy to ~1e-10 and the rigid
 #: half-bar lengths to ~1e-11 m over 1 s; the model tests hold both to these bounds.
 ENERGY_DRIFT_TOL = 1e-8
 CONSTRAINT_TOL_M = 1e-9
+#: Allowed ranges of the tolerances: below the lower end the check cannot pass in double precision (the
+#: passive run itself drifts ~1e-11), above the upper end it checks nothing.
+ENERGY_TOL_RANGE = (1e-14, 1e-2)
+CONSTRAINT_TOL_RANGE_M = (1e-15, 1e-3)
+MAX_DURATION_S = 1000.0
 
 NAME = "info"
 HELP = "print the model summary (nodes, members, masses, lengths, state size) and a 1 s passive energy check"
@@ -21,12 +27,16 @@ HELP = "print the model summary (nodes, members, masses, lengths, state size) an
 
 def add_arguments(ap) -> None:
     add_params_arguments(ap)
-    ap.add_argument("--duration", type=float, default=1.0, help="energy-check duration, s (default 1)")
-    ap.add_argument("--energy-tol", type=float, default=ENERGY_DRIFT_TOL, help="relative energy drift "
-                    f"allowed in the passive check (default {ENERGY_DRIFT_TOL:g}); above it the exit code is 1")
-    ap.add_argument("--constraint-tol", type=float, default=CONSTRAINT_TOL_M, help="largest rigid-member "
-                    f"constraint error allowed, m (default {CONSTRAINT_TOL_M:g}); above it the exit code is 1")
+    ap.add_argument("--duration", type=number(0, MAX_DURATION_S, lo_open=True, unit="s"), default=1.0,
+                    help=f"energy-check duration, s (default 1; at most {MAX_DURATION_S:g})")
+    ap.add_argument("--energy-tol", type=number(*ENERGY_TOL_RANGE), default=ENERGY_DRIFT_TOL,
+                    help=f"relative energy drift allowed in the passive check (default {ENERGY_DRIFT_TOL:g}, "
+                         f"range {ENERGY_TOL_RANGE[0]:g}..{ENERGY_TOL_RANGE[1]:g}); above it the exit code is 1")
+    ap.add_argument("--constraint-tol", type=number(*CONSTRAINT_TOL_RANGE_M, unit="m"), default=CONSTRAINT_TOL_M,
+                    help=f"largest rigid-member constraint error allowed, m (default {CONSTRAINT_TOL_M:g}, range "
+                         f"{CONSTRAINT_TOL_RANGE_M[0]:g}..{CONSTRAINT_TOL_RANGE_M[1]:g}); above it the exit code is 1")
     ap.add_argument("--json", metavar="PATH", help="also write the summary as JSON")
+    add_bounds_arguments(ap)
 
 
 def summary(params, fidelity: str = "jointed", duration: float = 1.0, energy_tol: float = ENERGY_DRIFT_TOL,
@@ -65,14 +75,14 @@ def summary(params, fidelity: str = "jointed", duration: float = 1.0, energy_tol
 
 def run(args) -> int:
     params = load_params(args)
-    if args.duration <= 0:
-        raise ValueError(f"--duration = {args.duration} is not allowed: must be > 0 s")
-    for nm, val in (("--energy-tol", args.energy_tol), ("--constraint-tol", args.constraint_tol)):
-        if not val > 0:
-            raise ValueError(f"{nm} = {val} is not allowed: must be > 0")
-    s = summary(params, args.fidelity, args.duration, args.energy_tol, args.constraint_tol)
+    if args.json:
+        check_output(args.json, "--json")
+    with run_limits(args):
+        s = summary(params, args.fidelity, args.duration, args.energy_tol, args.constraint_tol)
+    s["params_source"] = params_source(args)
     t = s["topology"]
     print(f"el_tensegrity model: {t['name']} ({s['fidelity']} legs)")
+    print(f"  {describe_params(args)}")
     print(f"  nodes {t['n_nodes']} end + {s['n_model_nodes'] - t['n_nodes']} joint; legs {t['n_legs']}, "
           f"cables {t['n_cables']}, parallel pairs {t['parallel_pairs']}")
     print(f"  faces: {t['n_closed_faces']} closed, {t['n_open_faces']} open")

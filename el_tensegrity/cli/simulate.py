@@ -1,7 +1,8 @@
 """``el-tensegrity simulate``: run a scenario (settle, standard jump, release jump), print, JSON, PNG.
 
 Exit code 1 when the run's power balance ``max |E(t) − E(0) + D(t) − W(t)|`` relative to its energy scale
-exceeds ``--power-tol`` (the JSON's ``checks`` records value, tolerance and verdict).
+exceeds ``--power-tol`` (the JSON's ``checks`` records value, tolerance and verdict), when the integration
+fails, the rest state is not reached, or the run reaches a bound (``--max-wall``, ``--max-steps-per-second``).
 """
 
 from __future__ import annotations
@@ -9,11 +10,17 @@ from __future__ import annotations
 import time
 
 from ._checks import check, report, summary_line
-from ._common import add_params_arguments, load_params, write_json_atomic
+from ._common import (PLOT_SUFFIXES, PhysicsError, add_bounds_arguments, add_params_arguments, check_output,
+                      describe_params, load_params, number, params_source, run_limits, write_json_atomic)
 
 #: Default power-balance tolerance (relative to the energy scale) = :func:`~el_tensegrity.sim.simulate`'s;
 #: the standard jump at rtol 1e-6 stays at ~4e-7.
 POWER_TOL = 1e-4
+#: Allowed IDAS relative tolerances: below 1e-12 round-off dominates the error estimate; above 1e-3 the
+#: stiff contact phases are not resolved (rtol 0.9 gave an apex 22 % low and a 35 % power-balance error).
+RTOL_RANGE = (1e-12, 1e-3)
+#: Allowed power-balance tolerances (relative to the energy scale): above 10 % the check checks nothing.
+POWER_TOL_RANGE = (1e-12, 1e-1)
 
 NAME = "simulate"
 HELP = "simulate a scenario (settle, standard-jump, release-jump): summary, --json figures, --plot PNG"
@@ -25,13 +32,18 @@ def add_arguments(ap) -> None:
                     help="scenario (default standard-jump)")
     ap.add_argument("--torque", type=float, default=None, help="jump torque on the grounded parallel pair, N·m "
                     "(default: the parameters' motor_torque_Nm, 50; at most motor_torque_limit_Nm)")
-    ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
-    ap.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
-                    f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
-    ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON")
-    ap.add_argument("--plot", metavar="PNG", help="write COM height (events marked) and joint angles as PNG")
+    ap.add_argument("--rtol", type=number(*RTOL_RANGE), default=1e-6, help="IDAS relative tolerance (default "
+                    f"1e-6, range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
+    ap.add_argument("--power-tol", type=number(*POWER_TOL_RANGE), default=POWER_TOL, help="relative power-balance "
+                    f"residual allowed (default {POWER_TOL:g}, range {POWER_TOL_RANGE[0]:g}..{POWER_TOL_RANGE[1]:g}); "
+                    "above it the exit code is 1")
+    ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON (a failed run writes its "
+                    "failure record there)")
+    ap.add_argument("--plot", metavar="PNG", help="write COM height (events marked) and joint angles as a figure "
+                    "(format by suffix: " + ", ".join(PLOT_SUFFIXES) + ")")
     ap.add_argument("--interpreted", action="store_true", help="use the interpreted CasADi functions instead "
                     "of the compiled (cached) library")
+    add_bounds_arguments(ap)
 
 
 def plot_result(res, metrics, path) -> None:
@@ -46,26 +58,36 @@ def run(args) -> int:
     from ..scenarios import SCENARIOS, check_torque
     from ..topology import icosahedron
 
-    if not (0 < args.rtol < 1):
-        raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
-    if not args.power_tol > 0:
-        raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be > 0")
+    from ..sim.integrators import model_functions_for
+
     params = load_params(args)
     torque = params.motor_torque_Nm if args.torque is None else args.torque
     check_torque(torque, params.motor_torque_limit_Nm, "--torque")
+    if args.json:
+        check_output(args.json, "--json")
+    if args.plot:
+        check_output(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     t0 = time.perf_counter()
     model = build_model(icosahedron(), args.fidelity, ground=True)
     pv = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
+    model_functions_for(model, mode, progress=True)  # a first compile is not part of the run's wall limit
     fn = SCENARIOS[args.scenario]
     kw = {"mode": mode, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
     if args.scenario != "settle":
         kw["torque"] = torque
-    res, m = fn(model, pv, **kw)
+    try:
+        with run_limits(args):
+            res, m = fn(model, pv, **kw)
+    except RuntimeError as exc:
+        if str(exc).startswith("rest_state: not at rest"):
+            raise PhysicsError(str(exc), "not at rest") from exc
+        raise
     m["wall_time_s"] = time.perf_counter() - t0
-    m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol,
+    m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol, "params_source": params_source(args),
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
     print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, rtol {args.rtol:g})")
+    print(f"  {describe_params(args)}")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":
         print(f"  final kinetic energy {m['final_kinetic_energy_J']:.3g} J, contact nodes "

@@ -85,6 +85,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from . import plausibility as _plaus
+
 try:  # Python >= 3.11
     import tomllib as _toml
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
@@ -92,17 +94,21 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 __all__ = [
     "ParameterError",
+    "ImplausibleParameters",
     "Rule",
     "CrossRule",
+    "PlausibilityRule",
     "Params",
     "FIELD_RULES",
     "CROSS_RULES",
+    "PLAUSIBILITY_RULES",
     "PRESETS",
     "preset",
     "damping_from_ratio",
     "reduced_mass",
     "load_toml",
     "loads_toml",
+    "read_toml",
     "save_toml",
     "dumps_toml",
 ]
@@ -118,6 +124,25 @@ class ParameterError(ValueError):
     def __init__(self, message: str, field: str | None = None) -> None:
         super().__init__(message)
         self.field = field
+
+
+class ImplausibleParameters(ParameterError):
+    """Raised when every field is in its range but the combination is not physically plausible (a body
+    without mass, a structure too stiff for its masses to integrate); ``rule`` names the
+    :class:`PlausibilityRule` that failed, ``field`` the field that dominates it."""
+
+    def __init__(self, message: str, field: str | None = None, rule: str | None = None) -> None:
+        super().__init__(message, field=field)
+        self.rule = rule
+
+
+def _short_repr(value: Any) -> str:
+    """``repr`` for messages, with a huge integer shortened (a TOML file may hold 400 digits)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10 ** 20:
+        digits = len(str(abs(value))) if abs(value) < 10 ** 4000 else "more than 4000"
+        return f"{'-' if value < 0 else ''}<an integer of {digits} digits>"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 # --------------------------------------------------------------------------
@@ -184,7 +209,7 @@ class Rule:
 
         def fail(extra: str = "") -> ParameterError:
             return ParameterError(
-                f"{name} = {value!r} is not allowed: {self.describe()}{extra}", field=name
+                f"{name} = {_short_repr(value)} is not allowed: {self.describe()}{extra}", field=name
             )
 
         if value is None:
@@ -199,7 +224,10 @@ class Rule:
             return value
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise fail(f"; expected a real number, got {type(value).__name__}")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:
+            raise fail("; the value is too large for a floating-point number") from None
         if not math.isfinite(x):
             raise fail("; the value must be finite")
         if ((self.gt is not None and not x > self.gt)
@@ -366,6 +394,8 @@ class Params:
         for rule in CROSS_RULES:
             if not rule.holds(self):
                 raise rule.error(self)
+        for prule in PLAUSIBILITY_RULES:
+            prule.check(self)
 
     # --------------------------------------------------------------- derived
     @property
@@ -528,6 +558,80 @@ CROSS_RULES: tuple[CrossRule, ...] = (
 )
 
 
+
+# Which fields set each mechanism of the plausibility estimates (the first one is named as the culprit).
+_MASS_FIELDS = ("bar_density_kg_m3", "bar_radius_m", "leg_length_m", "attached_mass_kg",
+                "attached_mass_offset_m", "attached_mass_placement")
+_MECHANISM_FIELDS = {
+    "cable": ("cable_stiffness_N_per_m",),
+    "ground": ("ground_stiffness", "ground_exponent", "gravity_m_s2"),
+    "member": ("member_contact_stiffness_N_per_m",),
+    "joint stop": ("limit_steepness_per_rad", "limit_energy_J", "motor_torque_limit_Nm",
+                   "joint_stiffness_Nm_per_rad"),
+    "joint spring": ("joint_stiffness_Nm_per_rad",),
+    "constraint": ("stabilisation_rate_per_s",),
+    "cable damping": ("cable_damping_Ns_per_m",),
+    "ground damping": ("ground_damping_s_per_m", "gravity_m_s2"),
+    "member damping": ("member_contact_damping_Ns_per_m",),
+    "joint damping": ("joint_damping_Nms_per_rad",),
+    "friction": ("friction_reg_velocity_m_s", "friction_mu_s", "gravity_m_s2"),
+}
+
+
+@dataclass(frozen=True)
+class PlausibilityRule:
+    """A bound on a quantity derived from several fields (:mod:`.plausibility`).
+
+    ``values(params)`` returns ``{mechanism: value}``; the rule holds when every value satisfies
+    ``op bound``.  A failure raises :class:`ImplausibleParameters` naming the rule, the mechanism, its
+    value, the bound and the fields that set it.
+    """
+
+    name: str
+    op: str
+    bound: float
+    unit: str
+    values: Callable[["Params"], dict]
+    why: str
+    scale: float = 1.0  #: shown value = value / scale (e.g. rad/s shown in Hz)
+
+    def failures(self, p: "Params") -> list[tuple[str, float]]:
+        ok = CrossRule._OPS[self.op]
+        return [(k, v) for k, v in self.values(p).items() if not (math.isfinite(v) and ok(v / self.scale, self.bound))]
+
+    def check(self, p: "Params") -> None:
+        bad = self.failures(p)
+        if not bad:
+            return
+        mech, v = max(bad, key=lambda kv: kv[1] if self.op.startswith("<") else -kv[1])
+        fields = _MECHANISM_FIELDS.get(mech, ())
+        setting = ", ".join(f"{f} = {getattr(p, f)!r}" for f in fields + _MASS_FIELDS[:4])
+        shown = v / self.scale
+        raise ImplausibleParameters(
+            f"{self.name} = {shown:.3g} {self.unit} ({mech}) is not allowed: must be {self.op} {self.bound:g} "
+            f"{self.unit}, {self.why}; it is set by {setting}",
+            field=fields[0] if fields else None, rule=self.name)
+
+
+def _body_masses(p: "Params") -> dict:
+    m = _plaus.body_masses(p)
+    return {"bar": m["bar_kg"], "half-bar end (effective)": m["end_effective_kg"],
+            "half-bar about the joint": m["joint_inertia_kg_m2"]}
+
+
+#: Plausibility rules, checked after the cross-field rules (see :mod:`el_tensegrity.params.plausibility`).
+PLAUSIBILITY_RULES: tuple[PlausibilityRule, ...] = (
+    PlausibilityRule("body mass", ">", 0.0, "kg (kg·m² for the inertia)", _body_masses,
+                     "every body needs a positive mass (a zero mass makes the mass matrix singular)"),
+    PlausibilityRule("fastest oscillation", "<=", _plaus.MAX_FREQUENCY_HZ, "Hz", _plaus.frequency_estimates,
+                     "the fastest motion an integrator can follow in useful time (>= 10 steps per period need "
+                     ">= 1e7 steps per simulated second); lower the stiffness or raise the masses", scale=2 * math.pi),
+    PlausibilityRule("fastest decay rate", "<=", _plaus.MAX_DECAY_RATE_PER_S, "1/s", _plaus.decay_rate_estimates,
+                     "beyond it the Newton matrix of the implicit integrator loses its digits; lower the "
+                     "damping or raise the masses"),
+)
+
+
 def _build_class_doc() -> str:
     lines = [
         "Validated, immutable robot parameters in SI units (angles in degrees).",
@@ -548,6 +652,10 @@ def _build_class_doc() -> str:
     lines.append("Cross-field rules:")
     for r in CROSS_RULES:
         lines.append(f"    {r.name} {r.op} {r.bound_desc}")
+    lines.append("")
+    lines.append("Plausibility rules (el_tensegrity.params.plausibility):")
+    for pr in PLAUSIBILITY_RULES:
+        lines.append(f"    {pr.name} {pr.op} {pr.bound:g} {pr.unit}")
     return "\n".join(lines)
 
 
@@ -669,36 +777,53 @@ def dumps_toml(params: Params) -> str:
     return "\n".join(lines) + "\n"
 
 
-def loads_toml(text: str, source: str = "<string>") -> Params:
-    """Parse TOML text into Params (see :func:`load_toml`)."""
+def _parse_toml(text: str, source: str) -> dict:
+    """The TOML table of ``text`` (a leading UTF-8 byte-order mark is accepted); every failure is a
+    :class:`ParameterError` naming ``source``."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
     try:
-        data = _toml.loads(text)
+        return _toml.loads(text)
     except _toml.TOMLDecodeError as exc:
         raise ParameterError(f"{source}: invalid TOML: {exc}") from exc
-    base_name = data.pop("preset", "standard")
-    if not isinstance(base_name, str):
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits (Python's int-to-str limit)
+        raise ParameterError(f"{source}: invalid TOML: {exc}") from exc
+
+
+def _from_table(data: dict, source: str, base: "Params | str | None") -> Params:
+    data = dict(data)
+    base_name = data.pop("preset", None)
+    if base_name is not None and not isinstance(base_name, str):
         raise ParameterError(
-            f"{source}: preset = {base_name!r} is not allowed: must be a preset name "
+            f"{source}: preset = {_short_repr(base_name)} is not allowed: must be a preset name "
             "string, one of " + ", ".join(PRESETS), field="preset")
     try:
-        base = preset(base_name)
+        if base_name is not None:
+            base_params = preset(base_name)
+        elif isinstance(base, Params):
+            base_params = base
+        else:
+            base_params = preset(base or "standard")
         _reject_unknown(data, source)
-        return Params.from_dict(data, base=base)
+        return Params.from_dict(data, base=base_params)
     except ParameterError as exc:
         msg = str(exc)
         if not msg.startswith(source):
             msg = f"{source}: {msg}"
-        raise ParameterError(msg, field=exc.field) from exc
+        raise type(exc)(msg, field=exc.field) if type(exc) is ParameterError else \
+            ImplausibleParameters(msg, field=exc.field, rule=getattr(exc, "rule", None)) from exc
 
 
-def load_toml(path: str | os.PathLike[str]) -> Params:
-    """Load Params from a flat TOML file.
+def loads_toml(text: str, source: str = "<string>", *, base: "Params | str | None" = None) -> Params:
+    """Parse TOML text into Params (see :func:`load_toml`)."""
+    return _from_table(_parse_toml(text, source), source, base)
 
-    Top-level keys are field names. An optional ``preset = "<name>"`` key picks
-    the base values, and the other keys override them (default base:
-    ``standard``). Unknown keys, invalid values and TOML syntax errors raise
-    :class:`ParameterError`, and the message names the file. A missing file
-    raises the usual ``OSError``.
+
+def read_toml(path: str | os.PathLike[str]) -> dict:
+    """The key-value table of a parameter file, not yet validated (its ``preset`` key included).
+
+    Accepts a UTF-8 byte-order mark.  A file that is not UTF-8 or not TOML raises
+    :class:`ParameterError` naming the file; a missing or unreadable one the usual ``OSError``.
     """
     with open(path, "rb") as fh:
         raw = fh.read()
@@ -706,7 +831,20 @@ def load_toml(path: str | os.PathLike[str]) -> Params:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ParameterError(f"{os.fspath(path)}: invalid TOML: not UTF-8 ({exc})") from exc
-    return loads_toml(text, source=os.fspath(path))
+    return _parse_toml(text, os.fspath(path))
+
+
+def load_toml(path: str | os.PathLike[str], *, base: "Params | str | None" = None) -> Params:
+    """Load Params from a flat TOML file.
+
+    Top-level keys are field names. An optional ``preset = "<name>"`` key picks
+    the base values, and the other keys override them; without it the base is
+    ``base`` (a :class:`Params` or a preset name; default ``standard``).
+    Unknown keys, invalid values and TOML syntax errors raise
+    :class:`ParameterError`, and the message names the file. A UTF-8 byte-order
+    mark is accepted. A missing file raises the usual ``OSError``.
+    """
+    return _from_table(read_toml(path), os.fspath(path), base)
 
 
 def save_toml(params: Params, path: str | os.PathLike[str]) -> None:

@@ -13,7 +13,9 @@ every grid point (``params = base.replace(field=value, ...)``) and returns a :cl
   is used as given and not shut down.  Default: a local ``ProcessPoolExecutor`` with ``max_workers=2``.
   Each worker process builds the model and its solvers once (:func:`statics.get_solver` caches per
   process, by the model's content) and reuses them for all its points.
-* A point that raises is recorded with its ``error`` message; the sweep goes on.  Progress (points done,
+* A point that raises is recorded with its ``error`` message; the sweep goes on.  Inside a
+  :func:`el_tensegrity.sim.limits.run_limits` block with a wall-clock limit, the points not finished at the
+  deadline are cancelled and recorded with status ``"not run"`` (``info["n_not_run"]``).  Progress (points done,
   rate, ETA, errors) is shown on stderr by :func:`el_tensegrity.progress.progress_bar`.
 * :meth:`SweepResult.save` writes CSV, JSON and PNG plots atomically; the figure is drawn by
   :func:`el_tensegrity.plotting.plot_sweep` (this module never imports matplotlib).
@@ -39,10 +41,12 @@ from ..io import atomic_path, jsonable as _jsonable
 from ..model import FIDELITIES, check_option
 from ..params import FIELD_RULES, ParameterError, Params, preset
 from ..progress import progress_bar
+from ..sim.limits import current_limits
 from ..statics import StaticsError, check_bc, formfind, get_solver, resolve_face
 from ..topology import Topology, icosahedron
 
-__all__ = ["FormFindSpec", "SweepResult", "sweep", "parse_values", "DEFAULT_METRICS"]
+__all__ = ["FormFindSpec", "SweepResult", "sweep", "parse_values", "DEFAULT_METRICS", "MAX_AXIS_VALUES",
+           "MAX_POINTS"]
 
 #: Metrics plotted by default for a form-finding sweep (report figs 2.7–2.14).
 DEFAULT_METRICS = ("alpha_jump_relaxed_deg", "alpha_jump_compressed_deg", "theta_deg",
@@ -79,6 +83,19 @@ class FormFindSpec:
     def base_params(self) -> Params:
         return self.base if self.base is not None else preset("optimal")
 
+    def check_torque(self, params: Params, where: dict | None = None) -> None:
+        """Refuse a torque beyond ``params.motor_torque_limit_Nm`` (before any work is submitted)."""
+        if self.torque is None:
+            return
+        t = np.abs(np.atleast_1d(np.asarray(self.torque, float)))
+        if not np.all(np.isfinite(t)):
+            raise ParameterError(f"torque = {self.torque!r} is not allowed: must be finite (N·m)", field="torque")
+        lim = params.motor_torque_limit_Nm
+        if float(t.max()) > lim:
+            at = f" at sweep point {where}" if where else ""
+            raise ParameterError(f"torque = {self.torque!r} N·m is not allowed{at}: |torque| must be <= "
+                                 f"motor_torque_limit_Nm = {lim!r} N·m", field="torque")
+
     def warm(self) -> None:
         """Build the cached solver in this process (forked workers inherit it)."""
         get_solver(self.fidelity, self.bc, self.face, topology=self.topology)
@@ -93,25 +110,51 @@ class FormFindSpec:
                 f"torque={self.torque!r})")
 
 
-def parse_values(text: str) -> np.ndarray:
-    """``"a:b:n"`` → ``linspace(a, b, n)``; ``"v1,v2,..."`` → those values."""
+#: Largest number of values on one axis and of points in a sweep (a typo such as 0:1:1000000 is refused
+#: instead of filling the memory).
+MAX_AXIS_VALUES = 10_000
+MAX_POINTS = 1_000_000
+
+
+def parse_values(text: str, option: str = "values") -> np.ndarray:
+    """``"a:b:n"`` → ``linspace(a, b, n)``; ``"v1,v2,..."`` → those values.  Every item must be a finite
+    number (an empty item, as in ``30,,40``, is refused, not dropped); at most :data:`MAX_AXIS_VALUES`."""
     s = str(text).strip()
-    try:
-        if ":" in s:
-            parts = s.split(":")
-            if len(parts) != 3:
-                raise ValueError
-            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
-            if n < 1:
-                raise ValueError
-            return np.linspace(a, b, n)
-        vals = np.array([float(v) for v in s.split(",") if v.strip()])
-        if vals.size == 0:
-            raise ValueError
-        return vals
-    except ValueError:
-        raise ParameterError(f"values = {text!r} is not allowed: use 'start:stop:n' (n >= 1 points) or a "
-                             f"comma-separated list of numbers") from None
+    usage = "use 'start:stop:n' (n >= 1 points) or a comma-separated list of finite numbers"
+
+    def bad(why: str) -> ParameterError:
+        return ParameterError(f"{option} = {text!r} is not allowed: {why}; {usage}")
+
+    def num(item: str, what: str) -> float:
+        try:
+            v = float(item)
+        except ValueError:
+            raise bad(f"{what} {item.strip()!r} is not a number") from None
+        if not np.isfinite(v):
+            raise bad(f"{what} {item.strip()!r} is not finite")
+        return v
+
+    if not s:
+        raise bad("it is empty")
+    if ":" in s:
+        parts = s.split(":")
+        if len(parts) != 3:
+            raise bad("a range has exactly three parts")
+        a, b = num(parts[0], "start"), num(parts[1], "stop")
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise bad(f"n {parts[2].strip()!r} is not an integer") from None
+        if not 1 <= n <= MAX_AXIS_VALUES:
+            raise bad(f"n = {n} must be in [1, {MAX_AXIS_VALUES}]")
+        return np.linspace(a, b, n)
+    items = s.split(",")
+    for k, item in enumerate(items):
+        if not item.strip():
+            raise bad(f"item {k + 1} is empty")
+    if len(items) > MAX_AXIS_VALUES:
+        raise bad(f"{len(items)} values, at most {MAX_AXIS_VALUES}")
+    return np.array([num(v, f"item {k + 1}") for k, v in enumerate(items)])
 
 
 def _check_grid(grid: Mapping[str, Sequence[float]]) -> tuple[list[str], list[np.ndarray]]:
@@ -239,11 +282,25 @@ class SweepResult:
 
         return plotting.plot_sweep(self, path, metrics or DEFAULT_METRICS, title)
 
+    def plottable(self, metrics: Sequence[str] | None = None) -> list[str]:
+        """The ``metrics`` (default :data:`DEFAULT_METRICS`) that have a finite value at a converged point
+        (or at any point for records without a ``status``): what a figure can show."""
+        keys = self.keys()
+        want = [k for k in (metrics or DEFAULT_METRICS) if k in keys]
+        if not want and metrics is None:  # a user function's records: its numeric columns
+            want = [k for k in keys if k not in self.names and k not in ("error", "wall_time_s", "worker_pid")]
+        conv = ["converged"] if any("status" in r for r in self.records) else None
+        return [k for k in want if np.any(np.isfinite(self.column(k, only_status=conv)))]
+
     def save(self, out_dir, stem: str = "sweep", metrics: Sequence[str] | None = None) -> dict:
-        """Write ``<stem>.csv``, ``<stem>.json`` and ``<stem>.png`` into ``out_dir`` (atomically)."""
+        """Write ``<stem>.csv``, ``<stem>.json`` and — when a metric has a value at a converged point —
+        ``<stem>.png`` into ``out_dir`` (atomically)."""
         out = Path(out_dir)
-        return {"csv": str(self.to_csv(out / f"{stem}.csv")), "json": str(self.to_json(out / f"{stem}.json")),
-                "png": str(self.plot(out / f"{stem}.png", metrics))}
+        files = {"csv": str(self.to_csv(out / f"{stem}.csv")), "json": str(self.to_json(out / f"{stem}.json"))}
+        drawn = self.plottable(metrics)
+        if drawn:
+            files["png"] = str(self.plot(out / f"{stem}.png", drawn if metrics else metrics))
+        return files
 
 
 def _default_executor(max_workers: int):
@@ -266,6 +323,9 @@ def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | Non
     if isinstance(max_workers, bool) or not isinstance(max_workers, int) or max_workers < 1:
         raise ParameterError(f"max_workers = {max_workers!r} is not allowed: must be an integer >= 1")
     names, values = _check_grid(grid)
+    n_points = int(np.prod([len(v) for v in values]))
+    if n_points > MAX_POINTS:
+        raise ParameterError(f"grid of {n_points} points is not allowed: at most {MAX_POINTS}")
     mesh = np.meshgrid(*values, indexing="ij")
     points = [tuple(m.flat[i] for m in mesh) for i in range(mesh[0].size)]
     params = []
@@ -275,6 +335,8 @@ def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | Non
             params.append(base.replace(**ch))
         except ParameterError as exc:
             raise ParameterError(f"sweep point {ch}: {exc}", field=exc.field) from None
+        if isinstance(fn, FormFindSpec):
+            fn.check_torque(params[-1], ch)
     own = executor is None
     if own:
         if isinstance(fn, FormFindSpec):
@@ -283,26 +345,41 @@ def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | Non
     t0 = time.perf_counter()
     records: list = [None] * len(points)
     n_err = 0
+    limits = current_limits()
+    timeout = None if limits.deadline is None else max(limits.remaining_s(), 0.0)
+    timed_out = False
     try:
         with progress_bar(len(points), label, enabled=progress, unit="points") as bar:
             futs = {executor.submit(_evaluate_point, fn, p): i for i, p in enumerate(params)}
-            for fut in cf.as_completed(futs):
-                i = futs[fut]
-                try:
-                    rec = fut.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker died
-                    rec = {"error": f"{type(exc).__name__}: {exc}"}
-                records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
-                if rec.get("error"):
-                    n_err += 1
-                    bar.set_postfix(errors=n_err, refresh=False)
-                bar.update(1)
+            try:
+                done = cf.as_completed(futs, timeout=timeout)
+                for fut in done:
+                    i = futs[fut]
+                    try:
+                        rec = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - e.g. a worker died
+                        rec = {"error": f"{type(exc).__name__}: {exc}"}
+                    records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
+                    if rec.get("error"):
+                        n_err += 1
+                        bar.set_postfix(errors=n_err, refresh=False)
+                    bar.update(1)
+            except cf.TimeoutError:  # the wall-clock limit of the enclosing run_limits block
+                timed_out = True
+                for fut in futs:
+                    fut.cancel()
     finally:
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
+        if own:  # at the deadline, points still running in a worker finish in the background (one solve)
+            executor.shutdown(wait=not timed_out, cancel_futures=True)
+    n_not_run = 0
+    for i, r in enumerate(records):
+        if r is None:
+            n_not_run += 1
+            records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, "status": "not run",
+                          "not_run": f"wall-clock limit max_wall_s = {limits.max_wall_s:g} s reached", "error": None}
     info = {"wall_time_s": time.perf_counter() - t0, "n_points": len(points), "n_errors": n_err,
-            "executor": type(executor).__name__, "max_workers": max_workers if own else None,
-            "function": repr(fn)}
+            "n_not_run": n_not_run, "executor": type(executor).__name__,
+            "max_workers": max_workers if own else None, "function": repr(fn)}
     res = SweepResult(names, [np.asarray(v) for v in values], records, base.to_dict(), info)
     if out is not None:
         res.info["files"] = res.save(out, stem)
