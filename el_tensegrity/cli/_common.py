@@ -76,19 +76,15 @@ class PhysicsError(CommandError):
 
 
 def _physics_classes() -> tuple:
+    """The library's exceptions that mean "the physics said no" (imported when an error is mapped)."""
+    import importlib
+
     out = []
-    try:
-        from ..sim import IntegrationError, SimulationError
-
-        out += [IntegrationError, SimulationError]
-    except ImportError:  # pragma: no cover - the sim layer always imports
-        pass
-    for mod, name in (("..sim", "RunLimitExceeded"), ("..scenarios", "RestStateError")):
+    for mod, name in (("..sim", "SimulationError"), ("..sim", "IntegrationError"), ("..sim.limits", "RunLimitExceeded"),
+                      ("..scenarios", "RestStateError")):
         try:
-            import importlib
-
             cls = getattr(importlib.import_module(mod, __package__), name, None)
-        except ImportError:  # pragma: no cover
+        except ImportError:  # pragma: no cover - a layer that failed to import is reported by its own error
             cls = None
         if isinstance(cls, type):
             out.append(cls)
