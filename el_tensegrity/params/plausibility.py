@@ -9,10 +9,16 @@ each with the mechanism it comes from, so a refusal says which bound failed and 
 
 Masses of a ``jointed`` leg (:mod:`el_tensegrity.model.inertia`): two half-bars, each a uniform rod of mass
 ``m_r = m_b/2`` (``+ m_a/2`` with ``attached_mass_placement = 'uniform'``) and a point mass ``m_p = m_a/2``
-(``'point'``) a distance ``d_p`` (``attached_mass_offset_m``) from the joint.  About the joint a half-bar
-of length ``L = l_l/2`` has the moment of inertia and, at its free end, the transverse effective mass
+(``'point'``) a distance ``d_p`` (``attached_mass_offset_m``) from the joint.  A half-bar of length
+``L = l_l/2`` and mass ``M = m_r + m_p`` has its centre of mass ``x_c = (m_r L/2 + m_p d_p)/M`` from the
+joint, the moments of inertia ``I_c`` about it and ``I_J`` about the joint, and at its free end (a distance
+``r = L − x_c`` from the centre of mass) the transverse effective mass of a free rigid body
 
-    I_J = m_r L²/3 + m_p d_p²,        m_e = I_J / L² = m_r/3 + m_p (d_p/L)².
+    I_J = m_r L²/3 + m_p d_p²,        m_e = 1 / (1/M + r²/I_c)
+
+— the mass a cable, the ground or another bar feels when it pushes on the end node.  (Held at the joint
+it would be ``I_J/L²``, up to 2× heavier for the standard leg and 85× for one with 1 % of its bar mass:
+the lighter one is what sets the fastest mode.)
 
 Fastest oscillation ``ω_max = max_k ω_k`` (rad/s) over the mechanisms (each a Gershgorin-type upper
 estimate ``ω² ≤ Σ|K|/m`` for the lightest body the term acts on):
@@ -64,18 +70,22 @@ GRAVITY_FLOOR_M_S2 = 9.81
 
 def body_masses(p) -> dict:
     """Masses and inertias of one leg of ``p`` (a :class:`~el_tensegrity.params.Params`): ``bar_kg`` (the
-    bar), ``half_bar_kg`` (one half-bar with its share of the attached mass), ``rod_kg`` (m_r), ``point_kg``
-    (m_p), ``end_effective_kg`` (m_e), ``joint_inertia_kg_m2`` (I_J), ``total_kg`` (six legs)."""
+    bar), ``half_bar_kg`` (M: one half-bar with its share of the attached mass), ``rod_kg`` (m_r),
+    ``point_kg`` (m_p), ``end_effective_kg`` (m_e), ``joint_inertia_kg_m2`` (I_J), ``total_kg`` (six legs)."""
     m_b, m_a = p.bar_mass_kg, p.attached_mass_kg
     uniform = p.attached_mass_placement == "uniform"
     L = p.half_bar_length_m
     m_r = m_b / 2 + (m_a / 2 if uniform else 0.0)
     m_p = 0.0 if uniform else m_a / 2
     d_p = p.attached_mass_offset_m
+    M = m_r + m_p
     I_J = m_r * L ** 2 / 3 + m_p * d_p ** 2
-    return {"bar_kg": m_b, "half_bar_kg": (m_b + m_a) / 2, "rod_kg": m_r, "point_kg": m_p,
-            "end_effective_kg": m_r / 3 + m_p * (d_p / L) ** 2, "joint_inertia_kg_m2": I_J,
-            "total_kg": 6 * (m_b + m_a)}
+    x_c = (m_r * L / 2 + m_p * d_p) / M if M > 0 else L / 2
+    I_c = I_J - M * x_c ** 2
+    r = L - x_c
+    m_e = 1.0 / (1.0 / M + r * r / I_c) if M > 0 and I_c > 0 else 0.0
+    return {"bar_kg": m_b, "half_bar_kg": M, "rod_kg": m_r, "point_kg": m_p, "end_effective_kg": m_e,
+            "joint_inertia_kg_m2": I_J, "total_kg": 6 * (m_b + m_a)}
 
 
 def _safe(f):
