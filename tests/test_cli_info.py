@@ -12,6 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_info_json(tmp_path, capsys):
+    (tmp_path / "sub").mkdir()  # an output's folder must exist (a missing one is refused before computing)
     out = tmp_path / "sub" / "info.json"
     assert main(["info", "--duration", "0.1", "--json", str(out)]) == 0
     data = json.loads(out.read_text())

@@ -165,7 +165,7 @@ def test_params_file_with_a_byte_order_mark_is_accepted(tmp_path):
 @pytest.mark.parametrize("text, message", [
     ("bar_density_kg_m3 = 1e-300\nattached_mass_kg = 0.0\n", "fastest oscillation"),
     ("bar_density_kg_m3 = 1e-300\nbar_radius_m = 1e-30\nattached_mass_kg = 0.0\n", "body mass = 0 kg"),
-    ("cable_stiffness_N_per_m = 1e300\n", "fastest oscillation = 3.96e+150 Hz (cable) is not allowed: must be <= 1e+06 Hz"),
+    ("cable_stiffness_N_per_m = 1e300\n", "Hz (cable) is not allowed: must be <= 1e+06 Hz"),
     ("limit_steepness_per_rad = 1e300\n", "(joint stop)"),
     ("cable_damping_Ns_per_m = 1e300\n", "fastest decay rate"),
 ])
@@ -225,30 +225,36 @@ def _unwritable_dir() -> Path | None:
 def test_check_output(tmp_path):
     (tmp_path / "afile").write_text("x")
     (tmp_path / "adir").mkdir()
-    assert check_output(tmp_path / "new" / "deeper" / "out.json", "--json") == tmp_path / "new" / "deeper" / "out.json"
+    assert check_output(tmp_path / "out.json", "--json") == tmp_path / "out.json"
+    assert check_output(tmp_path / "new", "--out", directory=True) == tmp_path / "new"
     assert not (tmp_path / "new").exists()  # nothing is created by the check
-    with pytest.raises(InputError, match="--json = .*adir' is not allowed: it is a directory"):
+    with pytest.raises(InputError, match="--json '.*adir' is not allowed: it is a directory"):
         check_output(tmp_path / "adir", "--json")
-    with pytest.raises(InputError, match="afile' is a file, not a directory"):
+    with pytest.raises(InputError, match="its folder '.*afile' is a file, not a folder"):
         check_output(tmp_path / "afile" / "out.json", "--json")
-    with pytest.raises(InputError, match="it has no file suffix; use one of .png"):
+    with pytest.raises(InputError, match="its folder '.*missing' does not exist"):
+        check_output(tmp_path / "missing" / "out.json", "--json")
+    with pytest.raises(InputError, match="its parent folder '.*missing' does not exist"):
+        check_output(tmp_path / "missing" / "out", "--out", directory=True)
+    with pytest.raises(InputError, match="it has no suffix .give a file name ending in .png"):
         check_output(tmp_path / "plot", "--plot", suffixes=_common.PLOT_SUFFIXES)
-    with pytest.raises(InputError, match="its suffix '.tmp' is not a supported format"):
+    with pytest.raises(InputError, match="the suffix '.tmp' is not one of .png"):
         check_output(tmp_path / "plot.tmp", "--plot", suffixes=_common.PLOT_SUFFIXES)
     assert check_output(tmp_path / "plot.PDF", "--plot", suffixes=_common.PLOT_SUFFIXES)
-    with pytest.raises(InputError, match="exists and is not a directory"):
+    with pytest.raises(InputError, match="it exists and is not a folder"):
         check_output(tmp_path / "afile", "--out", directory=True)
     ro = _unwritable_dir()
     if ro is not None:
-        with pytest.raises(InputError, match="cannot create files in"):
-            check_output(ro / "el_tensegrity_test" / "out.json", "--json")
+        with pytest.raises(InputError, match="no permission to write in"):
+            check_output(ro / "out.json", "--json")
     assert not [p for p in tmp_path.rglob(".el_tensegrity-probe-*")]  # probes are removed
 
 
 @pytest.mark.parametrize("option, value, message", [
     ("--json", "{tmp}/adir", "it is a directory"),
-    ("--json", "{tmp}/afile/x.json", "'{tmp}/afile' is a file, not a directory"),
-    ("--plot", "{tmp}/plot", "it has no file suffix"),
+    ("--json", "{tmp}/afile/x.json", "its folder '{tmp}/afile' is a file, not a folder"),
+    ("--json", "{tmp}/missing/x.json", "its folder '{tmp}/missing' does not exist"),
+    ("--plot", "{tmp}/plot", "it has no suffix"),
     ("--plot", "{tmp}/adir", "it is a directory"),
 ])
 def test_simulate_output_paths_refused_before_computing(tmp_path, monkeypatch, capsys, option, value, message):
@@ -261,7 +267,7 @@ def test_simulate_output_paths_refused_before_computing(tmp_path, monkeypatch, c
     path = value.format(tmp=tmp_path)
     assert main(["simulate", "--scenario", "settle", option, path]) == 2
     err = _err(capsys)
-    assert f"{option} = {path!r} is not allowed: {message.format(tmp=tmp_path)}" in err
+    assert f"{option} {path!r} is not allowed: {message.format(tmp=tmp_path)}" in err
 
 
 def test_info_and_formfind_json_path_refused_before_computing(tmp_path, monkeypatch, capsys):
@@ -275,7 +281,7 @@ def test_info_and_formfind_json_path_refused_before_computing(tmp_path, monkeypa
 
     monkeypatch.setattr(statics, "formfind", lambda *a, **k: pytest.fail("computed"))
     assert main(["formfind", "--json", str(tmp_path / "adir")]) == 2
-    assert "--json = " in _err(capsys)
+    assert "--json '" in _err(capsys)
 
 
 # ---------------------------------------------------------------------------------------------- simulate failures

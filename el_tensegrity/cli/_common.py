@@ -29,7 +29,8 @@ from pathlib import Path
 
 __all__ = ["EXIT_OK", "EXIT_PHYSICS", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_CODES",
            "CommandError", "InputError", "PhysicsError", "exit_code", "number", "add_params_arguments",
-           "load_params", "params_source", "describe_params", "check_output", "PLOT_SUFFIXES",
+           "load_params", "params_source", "describe_params", "check_output", "check_output_file",
+           "check_output_dir", "PLOT_SUFFIXES",
            "add_bounds_arguments", "run_limits", "write_json_atomic", "allow_leading_dash"]
 
 EXIT_OK, EXIT_PHYSICS, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
@@ -296,34 +297,50 @@ def _probe_writable(directory: Path) -> str | None:
 
 
 def check_output(path, option: str, *, directory: bool = False, suffixes=None) -> Path:
-    """Refuse an output path before any work starts (:class:`InputError` naming ``option`` and ``path``):
-    an existing directory where a file is wanted (or a file where a directory is wanted), a parent that is
-    a file, a folder where nothing can be created (probed by creating and removing a file), a suffix not
-    in ``suffixes``.  Missing parent folders are fine (the writers create them)."""
+    """Refuse an output path before any work starts, with :class:`InputError` (exit code 2) naming
+    ``option`` and the user's ``path``: a file wanted where a directory is (or a directory wanted where a
+    file is), a suffix not in ``suffixes`` (lower case, with the dot; matters for figures, whose format is
+    the suffix), a parent folder that does not exist (a directory ``--out`` may itself be new: its parent
+    must exist), a folder in which nothing can be created (probed by creating and removing a file, which
+    also catches read-only file systems, where ``os.access`` says yes to root)."""
     p = Path(path)
-    shown = f"{option} = {str(path)!r}"
-    if str(path) == "" or p.name in ("", ".", ".."):
-        if not directory:
-            raise InputError(f"{shown} is not allowed: give a file name")
-    if not directory and p.is_dir():
-        raise InputError(f"{shown} is not allowed: it is a directory; give a file name")
-    if directory and p.exists() and not p.is_dir():
-        raise InputError(f"{shown} is not allowed: it exists and is not a directory")
-    if suffixes is not None and not directory:
-        suf = p.suffix.lower()
-        if suf not in suffixes:
-            what = f"its suffix {p.suffix!r} is not a supported format" if suf else "it has no file suffix"
-            raise InputError(f"{shown} is not allowed: {what}; use one of {', '.join(suffixes)}")
-    anc = p if directory else p.parent
-    anc = Path(os.path.abspath(anc))
-    while not anc.exists():
-        anc = anc.parent
-    if not anc.is_dir():
-        raise InputError(f"{shown} is not allowed: {str(anc)!r} is a file, not a directory")
-    why = _probe_writable(anc)
+    shown = f"{option} {str(path)!r} is not allowed"
+    if str(path) == "":
+        raise InputError(f"{shown}: give a {'folder' if directory else 'file'} name")
+    if directory:
+        if p.exists():
+            if not p.is_dir():
+                raise InputError(f"{shown}: it exists and is not a folder")
+            target = p
+        else:
+            target = p.parent if str(p.parent) else Path(".")
+            if not target.is_dir():
+                raise InputError(f"{shown}: its parent folder {str(target)!r} does not exist")
+    else:
+        if p.is_dir():
+            hint = f" (give a file name ending in {', '.join(suffixes)})" if suffixes else ""
+            raise InputError(f"{shown}: it is a directory{hint}")
+        if suffixes is not None and p.suffix.lower() not in suffixes:
+            why = "it has no suffix" if not p.suffix else f"the suffix {p.suffix!r} is not one of {', '.join(suffixes)}"
+            raise InputError(f"{shown}: {why} (give a file name ending in {', '.join(suffixes)})")
+        target = p.parent if str(p.parent) else Path(".")
+        if not target.is_dir():
+            what = "is a file, not a folder" if target.exists() else "does not exist"
+            raise InputError(f"{shown}: its folder {str(target)!r} {what}")
+    why = _probe_writable(target)
     if why is not None:
-        raise InputError(f"{shown} is not allowed: cannot create files in {str(anc)!r} ({why})")
+        raise InputError(f"{shown}: no permission to write in {str(target)!r} ({why})")
     return p
+
+
+def check_output_file(path, option: str, suffixes=None) -> Path:
+    """:func:`check_output` for a file (``suffixes``: the allowed ones, e.g. ``(".png",)``)."""
+    return check_output(path, option, suffixes=suffixes)
+
+
+def check_output_dir(path, option: str) -> Path:
+    """:func:`check_output` for a folder that may not exist yet (its parent must)."""
+    return check_output(path, option, directory=True)
 
 
 def write_json_atomic(path, data) -> None:

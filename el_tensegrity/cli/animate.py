@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._outputs import check_output_file
+from ._common import check_output_file
 
 NAME = "animate"
 HELP = "render a saved jump trajectory (.npz from el-tensegrity jump, or its .json) as a GIF/MP4 or a PNG strip"

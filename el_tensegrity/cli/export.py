@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import add_params_arguments, load_params
+from ._common import add_params_arguments, check_output, describe_params, load_params
 
 NAME = "export"
 HELP = ("export the model for use without Python: compiled C library, header, sources, .casadi files and a "
@@ -69,12 +69,13 @@ def run(args) -> int:
     from ..topology import icosahedron, prism
 
     params = load_params(args)
+    check_output(args.directory, "DIR", directory=True)
     topology = icosahedron() if args.topology == "icosahedron" else prism(legs=True)
     if args.format == "mjcf" and args.fidelity != "jointed":
         raise ValueError(f"--fidelity {args.fidelity} is not allowed with --format mjcf: a MuJoCo leg is two "
                          f"bodies and a hinge, the jointed model")
     model = build_model(topology, args.fidelity, ground=args.ground)
-    source = f"file {args.params}" if args.params else f"preset {args.preset}"
+    source = describe_params(args).removeprefix("parameters: ")
     try:
         if args.format == "c":
             names = None

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from ._checks import check, report, summary_line
 from ._common import add_params_arguments, load_params
-from ._outputs import check_output_dir, check_output_file
+from ._common import check_output_dir, check_output_file
 
 #: Default power-balance tolerance, relative to the run's energy scale (the standard jump: ~4e-7).
 POWER_TOL = 1e-4
