@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import DISSIPATION_TERMS
+from . import limits as _limits
 from .integrators import METHODS, IntegratorOptions, interval_integrator
 
 __all__ = ["IntegrationError", "Trajectory", "integrate", "energy_check"]
@@ -41,13 +42,16 @@ class Trajectory:
         return self.x[:, nq:]
 
 
+@_limits.bounded
 def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: float = 1e-8,
               atol: float = 1e-10, max_num_steps: int = 10 ** 6, mode: str = "interpreted") -> Trajectory:
     """Integrate ``ẋ = F(x, u, p)`` with a constant torque ``u`` from ``x0`` over ``t_grid``.
 
     ``method``: ``"idas"`` (BDF, default), ``"bdf"`` (CVODES BDF) or ``"adams"`` (CVODES Adams, non-stiff).
     ``mode``: ``"interpreted"`` (SX, default) or ``"compiled"``.  ``stats`` holds SUNDIALS's statistics.
-    Raises :class:`IntegrationError` with the reason instead of returning NaNs.
+    Raises :class:`IntegrationError` with the reason instead of returning NaNs, and
+    :class:`~el_tensegrity.sim.limits.RunLimitExceeded` at a run bound (one call: the step budget is checked
+    per output interval and after the call; the wall clock interrupts the call).
     """
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not allowed: choose one of {sorted(METHODS)}")
@@ -63,13 +67,23 @@ def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: fl
     span = t_grid[-1] - t_grid[0]
     taus = (t_grid[1:] - t_grid[0]) / span
     taus[-1] = 1.0
-    opts = IntegratorOptions(mode=mode, method=method, rtol=rtol, atol=atol, max_num_steps=max_num_steps)
+    # the step budget: a cap per output interval (the widest one) and the total after the call
+    budget = _limits.StepBudget(t_grid[0], float(np.max(np.diff(t_grid))), "integrate")
+    cap = budget.max_num_steps()
+    opts = IntegratorOptions(mode=mode, method=method, rtol=rtol, atol=atol, max_num_steps=min(max_num_steps, cap))
     I = interval_integrator(model, tuple(taus), opts)
     try:
-        X, _ = I(x0, np.zeros(len(DISSIPATION_TERMS) + model.nu), pvec, u, u, span)
-    except RuntimeError as exc:
+        with _limits.interruptible():
+            X, _ = I(x0, np.zeros(len(DISSIPATION_TERMS) + model.nu), pvec, u, u, span)
+    except (RuntimeError, _limits._Deadline) as exc:
+        if _limits.interrupted_by_deadline(exc):
+            raise _limits.wall_error("integrate", _limits.current_limits(), t_reached=float(t_grid[0]),
+                                     x_last=x0, t_last=float(t_grid[0])) from None
+        if "TOO_MUCH_WORK" in str(exc) and cap < max_num_steps:
+            raise budget.cap_error(float(t_grid[0]), x_last=x0, t_last=float(t_grid[0])) from None
         raise IntegrationError(f"{method} failed between t = {t_grid[0]} and {t_grid[-1]} s: {exc}",
                                t_fail=None, x_last=x0) from exc
+    budget.charge(int(I.stats.get("nsteps", 0) or 0), float(t_grid[-1]))
     X = np.vstack([x0[None, :], X])
     if not np.all(np.isfinite(X)):
         k = int(np.argmax(~np.all(np.isfinite(X), axis=1)))

@@ -5,12 +5,16 @@ Two bounds, both reported in the error that ends a run (:class:`RunLimitExceeded
 
 * **Step budget** ``max_steps_per_second`` (default :data:`DEFAULT_MAX_STEPS_PER_SECOND`): a run of
   simulated length ``Δt`` may take ``max_steps_per_second · Δt + STEP_BUDGET_FLOOR`` integrator steps.
-  SUNDIALS bounds its steps per *output interval* (``max_num_steps``), so a run uses both: every IDAS call
-  gets ``max_num_steps = ceil(BURST · max_steps_per_second · dt_out) + STEP_BUDGET_FLOOR`` per output
-  interval of length ``dt_out`` (a burst of steps at an impact or a release is normal; a run that needs
-  ``BURST`` times its average budget for a whole output interval is not), and the steps are charged to the
-  run's budget after every call (:class:`StepBudget`).  Exhausting either raises
-  :class:`StepBudgetExceeded` with the time reached.
+  SUNDIALS bounds its steps per *output interval* only (``max_num_steps``), so a run uses three things
+  (:class:`StepBudget`): every IDAS call gets ``max_num_steps = OUTPUT_FLOOR + BURST ·
+  max_steps_per_second · dt_out`` per output interval of length ``dt_out`` (a burst of steps after a
+  restart, an impact or a release is normal; one that needs ``BURST`` times the budget's rate for a whole
+  output interval is not); the steps are charged to the run after every call and checked against
+  ``max_steps_per_second · (t − t0) + STEP_BUDGET_FLOOR``; and the first call of a run, and every call
+  while the run uses more than :data:`WINDOW_RATE_FRACTION` of its budget's rate, covers at most
+  :data:`WINDOW_S` of simulated time, so that a run that is too stiff is stopped after a short window
+  instead of a whole chunk.  Exhausting the budget raises :class:`StepBudgetExceeded` with the time
+  reached.
 * **Wall clock** ``max_wall_s`` (default: none): a deadline on ``time.monotonic()``.  It is checked between
   integrator calls, and — in the main thread, where POSIX signals are delivered — a ``SIGALRM`` at the
   deadline interrupts a running CasADi call (IDAS and IPOPT poll for interrupts in their callbacks: measured
@@ -33,17 +37,24 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
-__all__ = ["DEFAULT_MAX_STEPS_PER_SECOND", "STEP_BUDGET_FLOOR", "BURST", "RunLimitExceeded",
+__all__ = ["DEFAULT_MAX_STEPS_PER_SECOND", "STEP_BUDGET_FLOOR", "OUTPUT_FLOOR", "BURST", "WINDOW_S", "RunLimitExceeded",
            "StepBudgetExceeded", "WallClockExceeded", "Limits", "current_limits", "run_limits", "StepBudget",
-           "check_wall", "deadline_passed", "interruptible", "interrupted_by_deadline", "wall_error"]
+           "check_wall", "deadline_passed", "interruptible", "interrupted_by_deadline", "wall_error", "bounded"]
 
 #: Integrator steps allowed per simulated second.  The standard jump takes ≈ 7.7 k steps/s (19 k for
 #: 2.5 s at rtol 1e-6); 10⁵ leaves a margin of 13× for stiffer designs and tighter tolerances.
 DEFAULT_MAX_STEPS_PER_SECOND = 100_000
 #: Steps every run may take whatever its length (the start-up of an integrator after a restart).
 STEP_BUDGET_FLOOR = 2_000
-#: How far one output interval may exceed the average budget (impacts and releases concentrate steps).
-BURST = 20.0
+#: Steps one output interval may always take: an IDAS restart from a small first step (measured: the
+#: standard jump needs 160–320 steps in the 1 ms after its release, 7.7 on average).
+OUTPUT_FLOOR = 500
+#: How far one output interval may exceed the budget's average rate beyond :data:`OUTPUT_FLOOR`.
+BURST = 5.0
+#: While a run uses more than this fraction of its budget's rate (and in its first call), its integrator
+#: calls cover at most :data:`WINDOW_S` of simulated time, so the budget is checked that often.
+WINDOW_RATE_FRACTION = 0.25
+WINDOW_S = 0.05
 
 
 class RunLimitExceeded(RuntimeError):
@@ -206,26 +217,56 @@ def run_limits(max_wall_s: float | None = None, max_steps_per_second: float | No
     token = _LIMITS.set(lim)
     try:
         with _alarm(lim.deadline if max_wall_s is not None else None):
-            yield lim
+            try:
+                yield lim
+            except _Deadline:  # the alarm reached Python code inside an interruptible block
+                raise wall_error("run", lim) from None
     finally:
         _LIMITS.reset(token)
 
 
+def bounded(fn):
+    """Give ``fn`` the keyword arguments ``max_steps_per_second`` and ``max_wall_s``: it then runs inside
+    ``run_limits(max_wall_s=..., max_steps_per_second=...)`` (None: the enclosing block's bounds)."""
+    import functools
+    import inspect
+
+    @functools.wraps(fn)
+    def wrapper(*args, max_steps_per_second=None, max_wall_s=None, **kw):
+        with run_limits(max_wall_s=max_wall_s, max_steps_per_second=max_steps_per_second):
+            return fn(*args, **kw)
+
+    sig = inspect.signature(fn)
+    extra = [inspect.Parameter(n, inspect.Parameter.KEYWORD_ONLY, default=None)
+             for n in ("max_steps_per_second", "max_wall_s")]
+    ps = list(sig.parameters.values())
+    at = next((i for i, q in enumerate(ps) if q.kind is inspect.Parameter.VAR_KEYWORD), len(ps))
+    wrapper.__signature__ = sig.replace(parameters=ps[:at] + extra + ps[at:])
+    wrapper.__doc__ = (fn.__doc__ or "") + (
+        "\n    Run bounds (:mod:`el_tensegrity.sim.limits`): ``max_steps_per_second`` (integrator steps per "
+        "simulated second,\n    default the enclosing ``run_limits`` block's or "
+        f"{DEFAULT_MAX_STEPS_PER_SECOND}) and ``max_wall_s`` (wall-clock limit, s; default none)\n    end the "
+        "run with :class:`StepBudgetExceeded` / :class:`WallClockExceeded`.\n")
+    return wrapper
+
+
 def interrupted_by_deadline(exc: BaseException, limits: Limits | None = None) -> bool:
-    """Whether ``exc`` (e.g. CasADi's ``RuntimeError`` "... KeyboardInterrupt" from an interrupted call)
-    is the wall-clock alarm."""
-    return isinstance(exc, _Deadline) or (deadline_passed(limits) and "KeyboardInterrupt" in str(exc))
+    """Whether ``exc`` — the ``RuntimeError`` CasADi raises when the alarm interrupts a call (its solver
+    reports "res failed: KeyboardInterrupt" on stderr, not in the message) — ended a call at the deadline:
+    any failure once the deadline has passed ends the run there."""
+    return isinstance(exc, _Deadline) or deadline_passed(limits)
 
 
 # ------------------------------------------------------------------------------------------------ the budget
 class StepBudget:
-    """The step account of one run that starts at simulated time ``t0``: :meth:`max_num_steps` (the
-    per-output-interval cap for SUNDIALS), :meth:`charge` (after each call; raises
-    :class:`StepBudgetExceeded`)."""
+    """The step account of one run that starts at simulated time ``t0`` with outputs ``dt_out`` s apart:
+    :attr:`max_num_steps` (the per-output-interval cap for SUNDIALS), :meth:`note` (steps taken, after
+    each call), :meth:`check` / :meth:`charge` (raise :class:`StepBudgetExceeded` when over budget)."""
 
-    def __init__(self, t0: float, where: str = "simulate", limits: Limits | None = None):
+    def __init__(self, t0: float = 0.0, dt_out: float | None = None, where: str = "simulate",
+                 limits: Limits | None = None):
         self.limits = limits or current_limits()
-        self.t0, self.where = float(t0), where
+        self.t0, self.dt_out, self.where = float(t0), dt_out, where
         self.used = 0
 
     @property
@@ -238,19 +279,42 @@ class StepBudget:
             return math.inf
         return self.per_second * max(t - self.t0, 0.0) + STEP_BUDGET_FLOOR
 
-    def max_num_steps(self, dt_out: float, cap: int | None = None) -> int:
-        """SUNDIALS ``max_num_steps`` (steps per output interval) for outputs ``dt_out`` s apart."""
-        if self.per_second is None:
+    def max_num_steps(self, dt_out: float | None = None, cap: int | None = None) -> int:
+        """SUNDIALS ``max_num_steps`` (steps per output interval) for outputs ``dt_out`` s apart (default:
+        the run's), at most ``cap``."""
+        dt = self.dt_out if dt_out is None else dt_out
+        if self.per_second is None or dt is None:
             return int(cap) if cap is not None else 10 ** 9
-        n = int(math.ceil(BURST * self.per_second * dt_out)) + STEP_BUDGET_FLOOR
+        n = int(math.ceil(BURST * self.per_second * dt)) + OUTPUT_FLOOR
         return min(n, int(cap)) if cap is not None else n
 
-    def charge(self, n_steps: int, t: float, **extra) -> None:
-        """Add ``n_steps`` taken up to simulated time ``t``; raise :class:`StepBudgetExceeded` if the run
-        is over its budget."""
-        self.used += int(n_steps)
-        if self.used > self.allowed(t):
+    def window(self, t: float, first: bool) -> float:
+        """The longest simulated span the next integrator call may cover (s): :data:`WINDOW_S` for the
+        first call of a run and while its rate is above :data:`WINDOW_RATE_FRACTION` of the budget's,
+        otherwise unlimited."""
+        if self.per_second is None:
+            return math.inf
+        span = t - self.t0
+        if first or span <= 0 or self.used > WINDOW_RATE_FRACTION * self.per_second * span:
+            return WINDOW_S
+        return math.inf
+
+    def note(self, n_steps: int) -> None:
+        """Add ``n_steps`` to the account (no check)."""
+        self.used += int(n_steps or 0)
+
+    def over(self, t: float) -> bool:
+        return self.used > self.allowed(t)
+
+    def check(self, t: float, **extra) -> None:
+        """Raise :class:`StepBudgetExceeded` if the steps so far exceed the budget up to time ``t``."""
+        if self.over(t):
             raise self.error(t, **extra)
+
+    def charge(self, n_steps: int, t: float, **extra) -> None:
+        """:meth:`note` then :meth:`check`."""
+        self.note(n_steps)
+        self.check(t, **extra)
 
     def error(self, t: float, reason: str = "", **extra) -> StepBudgetExceeded:
         span = max(t - self.t0, 0.0)
@@ -258,6 +322,13 @@ class StepBudget:
         return StepBudgetExceeded(
             f"{self.where}: step budget exhausted at t = {t:.6g} s{why}: {self.used} steps for {span:.4g} s "
             f"simulated, max_steps_per_second = {self.per_second:g} allows {self.allowed(t):.0f} "
-            f"(+ {STEP_BUDGET_FLOOR} per run); the design is too stiff for its masses or the tolerance too "
-            f"tight — raise max_steps_per_second (--max-steps-per-second) to go on",
+            f"({self.per_second:g}/s + {STEP_BUDGET_FLOOR} per run); the design is too stiff for its masses "
+            f"or the tolerance too tight — raise max_steps_per_second (--max-steps-per-second) to go on",
             bound=self.per_second, used=self.used, t_reached=t, **extra)
+
+    def cap_error(self, t: float, **extra) -> StepBudgetExceeded:
+        """The error when one output interval needed more than :attr:`max_num_steps` steps."""
+        cap = self.max_num_steps()
+        self.used += cap  # at least: the call that failed took them
+        return self.error(t, reason=f"more than {cap} steps within one output interval of {self.dt_out:g} s: "
+                                    f"{OUTPUT_FLOOR} + {BURST:g}× the budget's rate", **extra)

@@ -45,6 +45,7 @@ import numpy as np
 from ..control.actuation import PiecewiseLinear, piecewise_constant
 from ..model import DISSIPATION_TERMS, ENERGY_TERMS
 from .events import EVENT_KINDS, event_signals
+from . import limits as _limits
 from .integrators import IntegratorOptions, interval_integrator, model_functions_for
 
 __all__ = ["simulate", "SimulationResult", "SimulationError", "PowerBalanceWarning", "PiecewiseLinear",
@@ -145,7 +146,14 @@ class _Stepper:
     (uniform τ-grids of ``n`` outputs) and counts the steps: of the trajectory (``n_steps``) and of the
     re-integrations that locate events or a failure (``n_steps_refine``)."""
 
-    def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None):
+    def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None,
+                 budget: _limits.StepBudget | None = None):
+        self.budget = budget or _limits.StepBudget()
+        # the step budget caps SUNDIALS's steps per output interval (one value per run: one integrator object);
+        # whether the budget's cap or the caller's max_num_steps binds decides what a "too much work" means
+        cap = self.budget.max_num_steps()
+        self.budget_binds = cap < opts.max_num_steps
+        opts = replace(opts, max_num_steps=min(cap, opts.max_num_steps))
         self.model, self.pv, self.opts, self.max_step = model, pv, opts, max_step
         self.nx = model.nx
         self.n_steps = 0
@@ -155,11 +163,18 @@ class _Stepper:
         """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``."""
         opts = self.opts if self.max_step is None else replace(self.opts, max_step=self.max_step / T)
         I = interval_integrator(self.model, _uniform(n), opts)
-        X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
+        try:
+            with _limits.interruptible():  # the wall-clock alarm may end this call
+                X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
+        except (RuntimeError, _limits._Deadline) as exc:
+            if _limits.interrupted_by_deadline(exc):
+                raise _limits.wall_error("simulate", _limits.current_limits()) from None
+            raise
         if refine:
             self.n_steps_refine += I.n_steps
         else:
             self.n_steps += I.n_steps
+        self.budget.note(I.n_steps)
         return np.hstack([X, E])
 
 
@@ -182,6 +197,7 @@ def _normalise_actuation(actuation, nu, t0, tf):
     return PiecewiseLinear([t0], arr[None, :]), None
 
 
+@_limits.bounded
 def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str = "compiled",
              rtol: float = 1e-6, atol: float = 1e-9, dt_out: float = 1e-3, stop_at: str | None = None,
              stop_delay: float = 0.0, max_chunk: float = 1.0, control_dt: float = 1e-3,
@@ -253,11 +269,18 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     ts, xs, us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
     u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
     us.append(np.asarray(u_first, float).ravel())
-    stepper = _Stepper(model, pv, opts, max_step)
+    stepper = _Stepper(model, pv, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate"))
     events: list = []
     ev_state = _EventState()
     stop_time = None
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    i_chunk = 0
+    while i_chunk < len(bounds) - 1:
+        a, b = bounds[i_chunk], bounds[i_chunk + 1]
+        w = stepper.budget.window(a, first=i_chunk == 0)
+        if b - a > w + 1e-12 and controller is None:  # a short call, so the step budget is checked soon
+            b = a + w
+            bounds.insert(i_chunk + 1, b)
+        i_chunk += 1
         T = b - a
         n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
         xa = xs[-1]
@@ -270,7 +293,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
             ua, ub = table(a, "right"), table(b, "left")
         try:
             Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
-        except SimulationError as err:
+        except (SimulationError, _limits.RunLimitExceeded) as err:
             err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
             raise
         tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
@@ -290,6 +313,14 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
             print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
         if stop_time is not None and ts[-1] >= stop_time:
             break
+        if b < tf:  # the run's bounds, between integrator calls (the partial result is the run so far)
+            try:
+                stepper.budget.check(b, x_last=xs[-1][:nx], t_last=b)
+                _limits.check_wall("simulate", t_reached=b, x_last=xs[-1][:nx], t_last=b)
+            except _limits.RunLimitExceeded as err:
+                err._x_aug = xs[-1]
+                err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
+                raise
     t_arr = np.array(ts)
     X_arr = np.array(xs)
     U_arr = np.array(us)
@@ -315,31 +346,41 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
 
 def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
     """Integrate one chunk; on failure find the last good output by bisection and raise."""
+    nx = stepper.nx
     try:
         Xc = stepper.run(xa, ua, ub, T, n_out)
         ok = np.all(np.isfinite(Xc))
         reason = "the state became non-finite"
+    except _limits.RunLimitExceeded as limit:  # the wall clock: the run ends where this call started
+        limit = _limits.wall_error("simulate", _limits.current_limits(), t_reached=a)
+        limit.x_last, limit.t_last, limit._x_aug = xa[:nx], a, xa
+        raise limit from None
     except RuntimeError as exc:
         ok, Xc = False, None
         reason = str(exc).strip().splitlines()[-1][:300]
+        if "IDA_TOO_MUCH_WORK" in str(exc) and stepper.budget_binds:
+            # one output interval needed more steps than the budget's cap: no bisection (it would repeat
+            # the work); the run ends where this call started
+            limit = stepper.budget.cap_error(a)
+            limit.x_last, limit.t_last, limit._x_aug = xa[:nx], a, xa
+            raise limit from None
     if ok:
         return Xc
     # bisection for the longest good prefix (resolution: one output interval)
     lo, hi = 0, n_out  # lo outputs known good, hi fails
     x_last, t_last = xa, a
-    while hi - lo > 1:
+    while hi - lo > 1 and not _limits.deadline_passed() and not stepper.budget.over(a + T):
         mid = (lo + hi) // 2
         try:
             xm = stepper.run(xa, ua, ua + (ub - ua) * mid / n_out, T * mid / n_out, 1, refine=True)[-1]
             good = np.all(np.isfinite(xm))
-        except RuntimeError:
+        except RuntimeError:  # a failed prefix (the wall clock, a RuntimeError too, stops the loop)
             good = False
         if good:
             lo, x_last, t_last = mid, xm, a + T * mid / n_out
         else:
             hi = mid
     t_fail = a + T * hi / n_out
-    nx = stepper.nx
     err = SimulationError(f"integration failed between t = {t_last:.6g} s and t = {t_fail:.6g} s: {reason}. "
                           f"Last good state at t = {t_last:.6g} s (attribute x_last; the run up to it: partial).",
                           t_fail=t_fail, reason=reason, x_last=x_last[:nx], t_last=t_last)
