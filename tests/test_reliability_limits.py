@@ -163,10 +163,16 @@ def test_a_block_bounds_every_simulation_inside(leg, optimal):
 
 
 def test_integrate_is_bounded(leg, optimal):
+    """One IDAS call: the budget caps the steps of each output interval and is charged after the call; a
+    budget the drop fits in changes nothing, one below its rate ends it with the bound in the error."""
     pv, x0 = _drop(leg, optimal, height=0.0)
     grid = np.linspace(0.0, 0.2, 21)
     tr = integrate(leg, x0, pv, grid)
     n = tr.stats["nsteps"]
-    with pytest.raises(StepBudgetExceeded, match="integrate: step budget exhausted at t = 0.2 s"):
-        integrate(leg, x0, pv, grid, max_steps_per_second=(n - L.STEP_BUDGET_FLOOR) / 0.2 / 2 + 1
-                  if n > L.STEP_BUDGET_FLOOR else 1)
+    ample = integrate(leg, x0, pv, grid, max_steps_per_second=10 * n / 0.2 + L.STEP_BUDGET_FLOOR)
+    np.testing.assert_array_equal(ample.x, tr.x)
+    tight = max((n - L.STEP_BUDGET_FLOOR) / 0.2 / 2, 1.0)
+    with pytest.raises(StepBudgetExceeded, match="integrate: step budget exhausted at t = ") as ei:
+        integrate(leg, x0, pv, grid, max_steps_per_second=tight)
+    assert ei.value.bound == pytest.approx(tight) and 0.0 <= ei.value.t_reached <= 0.2
+    assert ei.value.x_last is not None and np.all(np.isfinite(ei.value.x_last))

@@ -69,8 +69,25 @@ class RunLimitExceeded(RuntimeError):
                  t_reached: float | None = None, x_last=None, t_last: float | None = None, partial=None):
         super().__init__(message)
         self.bound, self.used, self.t_reached = bound, used, t_reached
-        self.x_last, self.t_last, self.partial = x_last, t_last, partial
+        self.x_last, self.t_last = x_last, t_last
+        self._partial, self._partial_fn = partial, None
         self.t_fail = t_reached
+
+    @property
+    def partial(self):
+        """The result up to :attr:`t_last` (or None), assembled on first access: the run ends at its bound
+        without spending time after it on output the caller may not want."""
+        if self._partial is None and self._partial_fn is not None:
+            fn, self._partial_fn = self._partial_fn, None
+            self._partial = fn()
+        return self._partial
+
+    @partial.setter
+    def partial(self, value):
+        if callable(value) and not hasattr(value, "t"):
+            self._partial, self._partial_fn = None, value
+        else:
+            self._partial, self._partial_fn = value, None
 
 
 class StepBudgetExceeded(RunLimitExceeded):

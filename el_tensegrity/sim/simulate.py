@@ -284,74 +284,89 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     ev_state = _EventState()
     stop_time = None
     i_chunk = 0
-    while i_chunk < len(bounds) - 1:
-        a, b = bounds[i_chunk], bounds[i_chunk + 1]
-        w = stepper.budget.window(a, first=i_chunk == 0)
-        if b - a > w + 1e-12 and controller is None:  # a short call, so the step budget is checked soon
-            b = a + w
-            bounds.insert(i_chunk + 1, b)
-        i_chunk += 1
-        T = b - a
-        n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
-        xa = xs[-1]
-        if controller is not None:
-            ua = np.asarray(controller(a, xa[:model.nq], xa[nx // 2:nx]), float).ravel()
-            if ua.size != nu or not np.all(np.isfinite(ua)):
-                raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
-            ub = ua
-        else:
-            ua, ub = table(a, "right"), table(b, "left")
-        try:
-            Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
-        except (SimulationError, _limits.RunLimitExceeded) as err:
-            err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
-            raise
-        tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
-        uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
-        ts.extend(tc)
-        xs.extend(Xc)
-        us.extend(uc)
-        if detect_events:
-            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]),
-                                _refiner(stepper, ua, ub, a, T))
-            events.extend(new)
-            if stop_at and stop_time is None:
-                hit = [e for e in new if e["kind"] == stop_at]
-                if hit:
-                    stop_time = hit[0]["t"] + stop_delay
-        if progress:
-            print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
-        if stop_time is not None and ts[-1] >= stop_time:
-            break
-        if b < tf:  # the run's bounds, between integrator calls (the partial result is the run so far)
+    try:
+        while i_chunk < len(bounds) - 1:
+            a, b = bounds[i_chunk], bounds[i_chunk + 1]
+            w = stepper.budget.window(a, first=i_chunk == 0)
+            if b - a > w + 1e-12 and controller is None:  # a short call, so the step budget is checked soon
+                b = a + w
+                bounds.insert(i_chunk + 1, b)
+            i_chunk += 1
+            T = b - a
+            n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
+            xa = xs[-1]
+            if controller is not None:
+                ua = np.asarray(controller(a, xa[:model.nq], xa[nx // 2:nx]), float).ravel()
+                if ua.size != nu or not np.all(np.isfinite(ua)):
+                    raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
+                ub = ua
+            else:
+                ua, ub = table(a, "right"), table(b, "left")
             try:
-                stepper.budget.check(b, x_last=xs[-1][:nx], t_last=b)
-                _limits.check_wall("simulate", t_reached=b, x_last=xs[-1][:nx], t_last=b)
-            except _limits.RunLimitExceeded as err:
-                err._x_aug = xs[-1]
+                Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
+            except SimulationError as err:
                 err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
                 raise
-    t_arr = np.array(ts)
-    X_arr = np.array(xs)
-    U_arr = np.array(us)
-    if stop_time is not None and stop_time < t_arr[-1]:
-        keep = t_arr <= stop_time
-        k = int(np.sum(keep))
-        ue = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], U_arr[k - 1:k + 1, c]) for c in range(nu)])
-        xe = X_arr[k - 1]
-        if t_arr[k - 1] < stop_time:
-            # integrate the last piece to the stop time (the torque is linear inside an output interval), so
-            # the final state — and the power balance there — is the integrator's, not an interpolation
-            xe = stepper.run(X_arr[k - 1], U_arr[k - 1], ue, stop_time - t_arr[k - 1], 1)[-1]
-        t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
-        X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
-        U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
-        events = [e for e in events if e["t"] <= stop_time]
+            tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
+            uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
+            ts.extend(tc)
+            xs.extend(Xc)
+            us.extend(uc)
+            if detect_events:
+                new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]),
+                                    _refiner(stepper, ua, ub, a, T))
+                events.extend(new)
+                if stop_at and stop_time is None:
+                    hit = [e for e in new if e["kind"] == stop_at]
+                    if hit:
+                        stop_time = hit[0]["t"] + stop_delay
+            if progress:
+                print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
+            if stop_time is not None and ts[-1] >= stop_time:
+                break
+            if b < tf:  # the run's bounds, between integrator calls
+                stepper.budget.check(b)
+                _limits.check_wall("simulate")
+        t_arr = np.array(ts)
+        X_arr = np.array(xs)
+        U_arr = np.array(us)
+        if stop_time is not None and stop_time < t_arr[-1]:
+            keep = t_arr <= stop_time
+            k = int(np.sum(keep))
+            ue = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], U_arr[k - 1:k + 1, c]) for c in range(nu)])
+            xe = X_arr[k - 1]
+            if t_arr[k - 1] < stop_time:
+                # integrate the last piece to the stop time (the torque is linear inside an output interval), so
+                # the final state — and the power balance there — is the integrator's, not an interpolation
+                xe = stepper.run(X_arr[k - 1], U_arr[k - 1], ue, stop_time - t_arr[k - 1], 1)[-1]
+            t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
+            X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
+            U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
+            events = [e for e in events if e["t"] <= stop_time]
+    except _limits.RunLimitExceeded as err:
+        # a bound ended the run (in a chunk, between chunks, in an event location or the last piece): it
+        # ends at the last stored output, and the result up to there is assembled when asked for
+        raise _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper) from None
     res = _assemble(model, pv, t_arr, X_arr, U_arr, events, power_tol)
     res.stats = {"n_steps": stepper.n_steps, "n_steps_refine": stepper.n_steps_refine, "n_chunks": len(bounds) - 1,
                  "mode": mode, "rtol": rtol, "atol": atol}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
+
+
+def _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper):
+    """The bound's error restated at the last stored output ``ts[-1]`` (its time, state and a lazily
+    assembled partial result)."""
+    t_last, nx = float(ts[-1]), stepper.nx
+    if isinstance(err, _limits.WallClockExceeded):
+        new = _limits.wall_error("simulate", _limits.current_limits(), t_reached=t_last)
+    else:  # the step budget: raised at a call's start or between calls, i.e. at ts[-1]
+        new = err
+    new.x_last, new.t_last, new.t_reached, new.t_fail = xs[-1][:nx], t_last, t_last, t_last
+    new._x_aug = xs[-1]
+    ts, xs, us, events = list(ts), list(xs), list(us), list(events)
+    new.partial = lambda: _partial(model, pv, ts, xs, us, events, power_tol, stepper, new, None, None, t_last, 1.0)
+    return new
 
 
 def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
@@ -361,10 +376,8 @@ def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
         Xc = stepper.run(xa, ua, ub, T, n_out)
         ok = np.all(np.isfinite(Xc))
         reason = "the state became non-finite"
-    except _limits.RunLimitExceeded as limit:  # the wall clock: the run ends where this call started
-        limit = _limits.wall_error("simulate", _limits.current_limits(), t_reached=a)
-        limit.x_last, limit.t_last, limit._x_aug = xa[:nx], a, xa
-        raise limit from None
+    except _limits.RunLimitExceeded:  # the wall clock: the run ends where this call started (simulate says so)
+        raise
     except RuntimeError as exc:
         ok, Xc = False, None
         reason = str(exc).strip().splitlines()[-1][:300]
