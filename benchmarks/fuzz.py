@@ -245,6 +245,46 @@ def run_case(values: dict, *, jump: bool = True, fidelity: str = "jointed", mode
         return end("crash", type(exc).__name__, traceback.format_exc(limit=6))
 
 
+# ---------------------------------------------------------------------------------------------- the CLI
+def toml_text(values: dict) -> str:
+    """A parameter file holding ``values`` (None: the field is left to the preset)."""
+    lines = []
+    for k, v in values.items():
+        if v is None:
+            continue
+        lines.append(f"{k} = {json.dumps(v) if isinstance(v, (str, bool)) else repr(float(v))}")
+    return "\n".join(lines) + "\n"
+
+
+def cli_case(values: dict, folder, i: int, *, torque: float = 40.0, max_wall_s: float | None = 120.0,
+             hard_timeout: float = 300.0, extra: tuple = ()) -> dict:
+    """``el-tensegrity simulate --scenario release-jump --torque TORQUE --params F [--max-wall S]`` on one
+    design, in a subprocess killed after ``hard_timeout`` s: ``{exit_code, wall_s, outcome, message}``
+    (outcome ``hang`` when killed; ``crash`` for exit code 3 or a signal)."""
+    import subprocess
+
+    f = Path(folder) / f"design_{i:03d}.toml"
+    f.write_text(toml_text(values))
+    cmd = [sys.executable, "-c", "import sys; from el_tensegrity.cli import main; sys.exit(main())", "simulate", "--scenario", "release-jump", "--torque",
+           f"{torque:g}", "--params", str(f), *extra]
+    if max_wall_s is not None:
+        cmd += ["--max-wall", f"{max_wall_s:g}"]
+    t = time.perf_counter()
+    try:
+        cp = subprocess.run(cmd, capture_output=True, text=True, timeout=hard_timeout)
+    except subprocess.TimeoutExpired:
+        return {"design": str(f), "exit_code": None, "wall_s": time.perf_counter() - t, "outcome": "hang",
+                "message": f"still running after {hard_timeout:g} s (killed)"}
+    wall = time.perf_counter() - t
+    lines = [ln for ln in cp.stderr.splitlines() if ln.startswith("el-tensegrity simulate:")]
+    msg = lines[-1] if lines else (cp.stderr.strip().splitlines() or [""])[-1]
+    rc = cp.returncode
+    outcome = {0: "ok", 1: "clear error", 2: "clear error"}.get(rc, "crash")
+    if rc in (1, 2) and not lines:  # a code without the one-line message is a traceback
+        outcome = "crash"
+    return {"design": str(f), "exit_code": rc, "wall_s": wall, "outcome": outcome, "message": msg[:400]}
+
+
 # ---------------------------------------------------------------------------------------------- at scale
 def _worker(tasks, results, opts):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -343,8 +383,15 @@ def main(argv=None) -> int:
     ap.add_argument("--max-steps-per-second", type=float, default=None, help="step budget (default: the library's)")
     ap.add_argument("--grace", type=float, default=60.0, help="hard timeout = 2 × max-wall + grace (s)")
     ap.add_argument("--json", metavar="FILE", help="write every case's record")
+    ap.add_argument("--cli", type=float, metavar="TORQUE", default=None,
+                    help="instead: run 'el-tensegrity simulate --scenario release-jump --torque TORQUE --params F "
+                         "--max-wall MAX_WALL' on each design, one subprocess each (--workers at a time)")
+    ap.add_argument("--no-bounds", action="store_true", help="with --cli: no --max-wall and an unlimited step budget "
+                    "(--max-steps-per-second 1e15), to reproduce the runs that never ended")
     args = ap.parse_args(argv)
     cases = draw(args.seed, args.n, args.box)
+    if args.cli is not None:
+        return _main_cli(args, cases)
     t0 = time.time()
     recs = run_many(cases, workers=args.workers, hard_timeout=2 * args.max_wall + args.grace, jump=not args.no_jump,
                     fidelity=args.fidelity, duration=args.duration, max_wall_s=args.max_wall,
@@ -358,6 +405,38 @@ def main(argv=None) -> int:
         Path(args.json).write_text(json.dumps({"figures": fig, "cases": [{"values": c, **r} for c, r in zip(cases, recs)]},
                                               indent=1, default=str))
     return 0 if fig["crash"] == fig["hang"] == fig["silent wrong"] == 0 else 1
+
+
+def _main_cli(args, cases) -> int:
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+
+    folder = Path(tempfile.mkdtemp(prefix="el_tensegrity_fuzz_cli_"))
+    hard = 2 * args.max_wall + args.grace
+    extra = ("--max-steps-per-second", "1e15") if args.no_bounds else ()
+    wall = None if args.no_bounds else args.max_wall
+    t0 = time.time()
+    with ThreadPoolExecutor(args.workers) as ex:
+        futs = [ex.submit(cli_case, v, folder, i, torque=args.cli, max_wall_s=wall, hard_timeout=hard, extra=extra)
+                for i, v in enumerate(cases)]
+        recs = []
+        for i, fu in enumerate(futs):
+            r = fu.result()
+            recs.append(r)
+            print(f"  fuzz --cli: case {i}: exit {r['exit_code']}, {r['wall_s']:.1f} s: {r['message'][:160]}",
+                  file=sys.stderr, flush=True)
+    from collections import Counter
+
+    fig = {"inputs": len(recs), **{o: sum(r["outcome"] == o for r in recs) for o in OUTCOMES if o != "silent wrong"},
+           "exit_codes": dict(Counter(str(r["exit_code"]) for r in recs)),
+           "wall_max_s": max(r["wall_s"] for r in recs), "wall_total_s": time.time() - t0, "seed": args.seed,
+           "box": args.box, "torque": args.cli, "bounds": not args.no_bounds, "max_wall_s": wall}
+    for k, v in fig.items():
+        print(json.dumps({"bench": "fuzz-cli", "name": k, "value": v}), flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"figures": fig, "cases": [{"values": c, **r} for c, r in zip(cases, recs)]},
+                                              indent=1, default=str))
+    return 0 if fig["crash"] == fig["hang"] == 0 else 1
 
 
 if __name__ == "__main__":

@@ -382,3 +382,61 @@ def test_sweep_curves_do_not_join_failed_points(tmp_path, monkeypatch):
     curve = np.asarray(seen["lines"][0], float)
     assert curve[0] == 70.0 and np.isnan(curve[1]) and curve[2] == 72.0
     plt.close("all")
+
+
+# ---------------------------------------------------------------------------------------------- every command
+#: Commands that neither simulate nor solve (their work is bounded by their input): no --max-wall.
+_UNBOUNDED = {"cache", "animate", "export"}
+
+
+def test_every_command_that_simulates_or_solves_takes_the_run_bounds():
+    """A command module added later (roll, montecarlo, optimize, codesign …) must take ``--max-wall``
+    (``_common.add_bounds_arguments``) unless it is listed above as not computing."""
+    from el_tensegrity.cli import _commands
+
+    ap = build_parser()
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+    names = {m.NAME for m in _commands()}
+    assert {"simulate", "info", "formfind", "sweep", "jump"} <= names
+    for name in sorted(names - _UNBOUNDED):
+        opts = {o for a in sub.choices[name]._actions for o in a.option_strings}
+        assert "--max-wall" in opts, f"el-tensegrity {name} has no --max-wall"
+        assert "exit codes:" in sub.choices[name].epilog
+
+
+def test_jump_refuses_tolerances_outside_their_range_and_is_bounded(tmp_path, monkeypatch, capsys):
+    from el_tensegrity.sim.limits import StepBudgetExceeded, current_limits
+
+    jump_mod = __import__("el_tensegrity.scenarios.jump", fromlist=["jump"])
+    _forbid(monkeypatch, jump_mod, "jump")
+    for argv, message in ((["--rtol", "0.9"], "argument --rtol: '0.9' is not allowed: must be a finite number"),
+                          (["--power-tol", "nan"], "argument --power-tol: 'nan' is not allowed"),
+                          (["--max-wall", "0"], "argument --max-wall: '0' is not allowed")):
+        assert main(["jump", *argv]) == 2
+        assert message in _err(capsys)
+    seen = {}
+
+    def bounded_jump(*a, **k):
+        seen["limits"] = current_limits()
+        raise StepBudgetExceeded("simulate: step budget exhausted at t = 0.05 s", bound=7.0, used=9, t_reached=0.05)
+
+    monkeypatch.setattr(jump_mod, "jump", bounded_jump)
+    monkeypatch.setattr("el_tensegrity.model.build_model", lambda *a, **k: None)
+    js = tmp_path / "j.json"
+    assert main(["jump", "--max-wall", "30", "--max-steps-per-second", "7", "--json", str(js), "--no-progress"]) == 1
+    assert seen["limits"].max_wall_s == 30 and seen["limits"].max_steps_per_second == 7
+    assert _err(capsys).startswith("el-tensegrity jump: failed (step budget): simulate: step budget exhausted")
+    rec = json.loads(js.read_text())
+    assert rec["status"] == "failed" and rec["failure"]["limit"] == "max_steps_per_second" and rec["exit_code"] == 1
+
+
+def test_export_rest_pose_not_converged_is_a_physics_failure(tmp_path, monkeypatch, capsys):
+    import importlib
+    import types
+
+    ff = importlib.import_module("el_tensegrity.statics.formfind")
+    monkeypatch.setattr(ff, "solve_equilibrium",
+                        lambda *a, **k: types.SimpleNamespace(status="not converged", message="max_iter", q=None))
+    assert main(["export", str(tmp_path / "m"), "--topology", "prism", "--format", "mjcf"]) == 1
+    assert "el-tensegrity export: failed (not converged): --rest formfind: the static equilibrium did not converge" \
+        in _err(capsys)

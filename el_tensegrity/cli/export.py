@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import sys
-
-from ._common import add_params_arguments, check_output, describe_params, load_params
+from ._common import PhysicsError, add_params_arguments, check_output, describe_params, load_params
 
 NAME = "export"
 HELP = ("export the model for use without Python: compiled C library, header, sources, .casadi files and a "
@@ -54,8 +52,8 @@ def _rest_pose(model, params, how: str):
         zero = {k: np.zeros(model.topology.n_legs) for k in DROPPED}
         eq = solve_equilibrium(params, bc="contact" if model.ground else "support", overrides=zero, model=model)
         if eq.status != "converged":
-            raise ValueError(f"--rest formfind: the static equilibrium did not converge ({eq.status}: "
-                             f"{eq.message}); use --rest reference")
+            raise PhysicsError(f"--rest formfind: the static equilibrium did not converge ({eq.status}: "
+                               f"{eq.message}); use --rest reference", "not converged")
         q = eq.q
     q = np.array(q, float).reshape(-1, 3)
     q[:, 2] += r  # the contact spheres (radius bar_radius) rest on the plane where the model's nodes did
@@ -63,7 +61,6 @@ def _rest_pose(model, params, how: str):
 
 
 def run(args) -> int:
-    from ..codegen import CacheError
     from ..codegen.export import ExportError, export
     from ..model import build_model
     from ..topology import icosahedron, prism
@@ -76,21 +73,17 @@ def run(args) -> int:
                          f"bodies and a hinge, the jointed model")
     model = build_model(topology, args.fidelity, ground=args.ground)
     source = describe_params(args).removeprefix("parameters: ")
-    try:
-        if args.format == "c":
-            names = None
-            if args.functions:
-                names = [n.strip() for n in args.functions.split(",") if n.strip()]
-            man = export(model, args.directory, params, functions=names, jacobians=args.jacobians,
-                         force=args.force, params_source=source)
-        else:
-            if args.functions or not args.jacobians:
-                raise ExportError("--functions / --no-jacobians are not allowed with --format mjcf")
-            man = export(model, args.directory, params, format="mjcf", force=args.force, params_source=source,
-                         q=_rest_pose(model, params, args.rest), rest_source=_REST_SOURCE[args.rest])
-    except CacheError as exc:
-        print(f"el-tensegrity export: error: {exc}", file=sys.stderr)
-        return 1
+    if args.format == "c":
+        names = None
+        if args.functions:
+            names = [n.strip() for n in args.functions.split(",") if n.strip()]
+        man = export(model, args.directory, params, functions=names, jacobians=args.jacobians,
+                     force=args.force, params_source=source)
+    else:
+        if args.functions or not args.jacobians:
+            raise ExportError("--functions / --no-jacobians are not allowed with --format mjcf")
+        man = export(model, args.directory, params, format="mjcf", force=args.force, params_source=source,
+                     q=_rest_pose(model, params, args.rest), rest_source=_REST_SOURCE[args.rest])
     what = (f"{len(man['functions'])} functions in {man['library']['file']}" if man["kind"] == "c"
             else man["file"])
     print(f"el-tensegrity export: wrote {what} of the {model.fidelity} {topology.name} model"

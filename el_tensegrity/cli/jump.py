@@ -9,7 +9,8 @@ checked before the simulation starts.
 
 Exit codes: 0 = done and the power balance ``max |E(t) − E(0) + D(t) − W(t)|`` is within ``--power-tol`` of
 the energy scale; 1 = that check failed (the figures are still printed and written, the JSON's ``checks``
-says why); 2 = bad input.
+says why), the integration failed or a run bound (``--max-wall``, ``--max-steps-per-second``) was reached;
+2 = bad input; 3 = internal error (the table of :data:`el_tensegrity.cli._common.EXIT_CODES`).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ import time
 from pathlib import Path
 
 from ._checks import check, report, summary_line
-from ._common import add_params_arguments, load_params
+from ._common import add_bounds_arguments, add_params_arguments, load_params, number, run_limits
 from ._common import check_output_dir, check_output_file
+from .simulate import POWER_TOL_RANGE, RTOL_RANGE
 
 #: Default power-balance tolerance, relative to the run's energy scale (the standard jump: ~4e-7).
 POWER_TOL = 1e-4
@@ -50,9 +52,12 @@ def add_arguments(ap) -> None:
     g.add_argument("--min-flight", type=float, default=None, metavar="S", help="minimum airborne time of the "
                    "flight; shorter airborne phases are bounces (default 0.005 s)")
     n = ap.add_argument_group("numerics")
-    n.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
-    n.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
-                   f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
+    n.add_argument("--rtol", type=number(*RTOL_RANGE), default=1e-6, help="IDAS relative tolerance (default "
+                   f"1e-6, range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
+    n.add_argument("--power-tol", type=number(*POWER_TOL_RANGE), default=POWER_TOL, help="relative power-balance "
+                   f"residual allowed (default {POWER_TOL:g}, range {POWER_TOL_RANGE[0]:g}..{POWER_TOL_RANGE[1]:g}); "
+                   "above it the exit code is 1")
+    add_bounds_arguments(n)
     n.add_argument("--interpreted", action="store_true", help="interpreted CasADi functions instead of the "
                    "compiled (cached) library")
     n.add_argument("--no-static", action="store_true", help="skip the static estimate of eq 2.19 (form finding)")
@@ -103,10 +108,6 @@ def _check_inputs(args):
         v = getattr(args, name)
         if not (v > 0 and v < float("inf")):
             raise ValueError(f"--{name} = {v} is not allowed: must be a finite number > 0")
-    if not (0 < args.rtol < 1):
-        raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
-    if not args.power_tol > 0:
-        raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be > 0")
     if args.torque_profile and not Path(args.torque_profile).is_file():
         raise ValueError(f"--torque-profile {args.torque_profile!r} is not allowed: no such file")
     for flag, val in (("--ramp", args.ramp), ("--hold", args.hold)):
@@ -138,10 +139,11 @@ def run(args) -> int:
 
     with activity(f"loading the {args.fidelity} model with ground contact", enabled=progress):
         model = build_model(icosahedron(), args.fidelity, ground=True)
-    res = jump(params, release=args.release, torque=args.torque, face=face, ramp=args.ramp, hold=args.hold,
-               after=args.after, torque_profile=args.torque_profile, model=model,
-               mode="interpreted" if args.interpreted else "compiled", rtol=args.rtol, atol=1e-3 * args.rtol,
-               min_flight=min_flight, static=not args.no_static, progress=progress, power_tol=args.power_tol)
+    with run_limits(args):
+        res = jump(params, release=args.release, torque=args.torque, face=face, ramp=args.ramp, hold=args.hold,
+                   after=args.after, torque_profile=args.torque_profile, model=model,
+                   mode="interpreted" if args.interpreted else "compiled", rtol=args.rtol, atol=1e-3 * args.rtol,
+                   min_flight=min_flight, static=not args.no_static, progress=progress, power_tol=args.power_tol)
     checks = {"power_balance_relative": check(res.sim.power_balance_relative, args.power_tol)}
     print(res.table())
     print(summary_line(checks))
