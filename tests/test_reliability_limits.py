@@ -60,6 +60,10 @@ def test_limits_nest_and_only_tighten():
             assert inner2.deadline < outer.deadline and inner2.max_wall_s == 10
         assert current_limits() == outer
     assert current_limits().deadline is None
+    with run_limits(max_steps_per_second=1e7) as raised:  # the default is not a bound: a block may raise it
+        assert raised.max_steps_per_second == 1e7
+        with run_limits(max_steps_per_second=1e8) as inner:
+            assert inner.max_steps_per_second == 1e7
     seen = {}
     with run_limits(max_steps_per_second=123):
         t = threading.Thread(target=lambda: seen.update(lim=current_limits()))

@@ -148,9 +148,13 @@ def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = 
 
     def convert(text: str):
         try:
-            v = int(text) if integer else float(text)
+            v = float(text)
+            if integer:  # "100000" and "1e5" alike; "1.5" and "nan" are refused
+                v = int(text) if text.strip().lstrip("+-").isdigit() else (int(v) if v.is_integer() else None)
         except (TypeError, ValueError, OverflowError):
-            raise argparse.ArgumentTypeError(f"{text!r} is not allowed: {allowed}") from None
+            v = None
+        if v is None:
+            raise argparse.ArgumentTypeError(f"{text!r} is not allowed: {allowed}")
         if not integer and not math.isfinite(v):
             raise argparse.ArgumentTypeError(f"{text!r} is not allowed: {allowed}")
         if lo is not None and (v <= lo if lo_open else v < lo):

@@ -23,7 +23,8 @@ Two bounds, both reported in the error that ends a run (:class:`RunLimitExceeded
 The bounds are set per call (``simulate(..., max_steps_per_second=..., max_wall_s=...)``) or for a block of
 code (``with run_limits(max_wall_s=60): ...``), which is how a command bounds *everything* it runs — the rest
 state's settling, the jump, a form finding — without threading options through every function.  A nested
-block can only tighten: the smaller budget and the earlier deadline win.  The context is a
+block can only tighten: the smaller budget and the earlier deadline win (the default budget is not a
+bound a block tightens: the outermost block that sets a budget may raise it).  The context is a
 :mod:`contextvars` variable: each thread (and each worker process) has its own; there is no global state.
 """
 
@@ -111,6 +112,9 @@ class Limits:
     max_steps_per_second: float | None = DEFAULT_MAX_STEPS_PER_SECOND
     max_wall_s: float | None = None
     deadline: float | None = None
+    #: whether a block set the step budget (the default may be raised by the outermost block that sets it;
+    #: a block inside one that set it can only lower it)
+    steps_set: bool = False
 
     def remaining_s(self) -> float:
         return math.inf if self.deadline is None else self.deadline - time.monotonic()
@@ -139,8 +143,9 @@ def tightened(max_steps_per_second=None, max_wall_s=None) -> Limits:
     sps = _positive("max_steps_per_second", max_steps_per_second, integer=True)
     wall = _positive("max_wall_s", max_wall_s)
     if sps is not None:
-        cur = replace(cur, max_steps_per_second=sps if cur.max_steps_per_second is None
-                      else min(sps, cur.max_steps_per_second))
+        keep = cur.steps_set and cur.max_steps_per_second is not None
+        cur = replace(cur, max_steps_per_second=min(sps, cur.max_steps_per_second) if keep else sps,
+                      steps_set=True)
     if wall is not None:
         dl = time.monotonic() + wall
         if cur.deadline is None or dl < cur.deadline:
