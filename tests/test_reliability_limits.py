@@ -180,3 +180,24 @@ def test_integrate_is_bounded(leg, optimal):
         integrate(leg, x0, pv, grid, max_steps_per_second=tight)
     assert ei.value.bound == pytest.approx(tight) and 0.0 <= ei.value.t_reached <= 0.2
     assert ei.value.x_last is not None and np.all(np.isfinite(ei.value.x_last))
+
+
+# ---------------------------------------------------------------------------------------------- the issue's runs
+@pytest.mark.slow
+def test_the_random_designs_that_ran_forever_end_with_a_clear_reason(tmp_path):
+    """``el-tensegrity simulate --scenario release-jump --torque 40 --params F`` on 15 seeded random valid
+    designs: without bounds some ran for more than 150 s with no output (``benchmarks/fuzz.py --cli 40
+    --no-bounds``); with the default step budget and ``--max-wall 60`` every one ends — ok (0) or one line
+    naming the failure (1, 2) — well inside its limit, and none is a traceback (3)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("fuzz", Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz.py")
+    fuzz = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fuzz)
+    for i, values in enumerate(fuzz.draw(0, 15, "wide")):
+        r = fuzz.cli_case(values, tmp_path, i, torque=40.0, max_wall_s=60.0, hard_timeout=150.0)
+        assert r["outcome"] in ("ok", "clear error"), r
+        assert r["exit_code"] in (0, 1, 2) and r["wall_s"] < 60.0 + 30.0, r
+        if r["exit_code"]:
+            assert r["message"].startswith("el-tensegrity simulate: "), r

@@ -321,6 +321,20 @@ class StepBudget:
             return WINDOW_S
         return math.inf
 
+    def windows(self, bounds, split: bool = True):
+        """The intervals ``(a, b)`` of the chunk boundaries ``bounds``, each cut to :meth:`window` when
+        ``split`` (decided when the interval is reached, from the steps taken so far)."""
+        first = True
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            while True:
+                w = self.window(a, first) if split else math.inf
+                first = False
+                if b - a <= w + 1e-12:
+                    yield a, b
+                    break
+                yield a, a + w
+                a = a + w
+
     def note(self, n_steps: int) -> None:
         """Add ``n_steps`` to the account (no check)."""
         self.used += int(n_steps or 0)

@@ -147,10 +147,12 @@ class _Stepper:
     re-integrations that locate events or a failure (``n_steps_refine``)."""
 
     def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None,
-                 budget: _limits.StepBudget | None = None):
+                 budget: _limits.StepBudget | None = None, restate=None):
+        # the run bounds (sim.limits): the step budget caps SUNDIALS's steps per output interval (one value
+        # per run); whether its cap or the caller's max_num_steps binds decides what "too much work" means.
+        # ``restate(err)`` restates a bound's error at the run's last stored output.
         self.budget = budget or _limits.StepBudget()
-        # the step budget caps SUNDIALS's steps per output interval (one value per run: one integrator object);
-        # whether the budget's cap or the caller's max_num_steps binds decides what a "too much work" means
+        self.restate = restate or (lambda err: err)
         cap = self.budget.max_num_steps()
         self.budget_binds = cap < opts.max_num_steps
         opts = replace(opts, max_num_steps=min(cap, opts.max_num_steps))
@@ -168,7 +170,7 @@ class _Stepper:
                 X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
         except (RuntimeError, _limits._Deadline) as exc:
             if _limits.interrupted_by_deadline(exc):
-                raise _limits.wall_error("simulate", _limits.current_limits()) from None
+                raise self.restate(_limits.wall_error("simulate", _limits.current_limits())) from None
             raise
         if refine:
             self.n_steps_refine += I.n_steps
@@ -176,6 +178,14 @@ class _Stepper:
             self.n_steps += I.n_steps
         self.budget.note(I.n_steps)
         return np.hstack([X, E])
+
+    def check_bounds(self, t: float) -> None:
+        """Between integrator calls: the step budget up to ``t`` and the wall clock."""
+        try:
+            self.budget.check(t)
+            _limits.check_wall("simulate")
+        except _limits.RunLimitExceeded as err:
+            raise self.restate(err) from None
 
 
 # ------------------------------------------------------------------------------------------------ simulate
@@ -279,74 +289,62 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     ts, xs, us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
     u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
     us.append(np.asarray(u_first, float).ravel())
-    stepper = _Stepper(model, pv, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate"))
     events: list = []
+    stepper = _Stepper(model, pv, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate"),
+                       lambda err: _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper))
     ev_state = _EventState()
     stop_time = None
-    i_chunk = 0
-    try:
-        while i_chunk < len(bounds) - 1:
-            a, b = bounds[i_chunk], bounds[i_chunk + 1]
-            w = stepper.budget.window(a, first=i_chunk == 0)
-            if b - a > w + 1e-12 and controller is None:  # a short call, so the step budget is checked soon
-                b = a + w
-                bounds.insert(i_chunk + 1, b)
-            i_chunk += 1
-            T = b - a
-            n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
-            xa = xs[-1]
-            if controller is not None:
-                ua = np.asarray(controller(a, xa[:model.nq], xa[nx // 2:nx]), float).ravel()
-                if ua.size != nu or not np.all(np.isfinite(ua)):
-                    raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
-                ub = ua
-            else:
-                ua, ub = table(a, "right"), table(b, "left")
-            try:
-                Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
-            except SimulationError as err:
-                err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
-                raise
-            tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
-            uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
-            ts.extend(tc)
-            xs.extend(Xc)
-            us.extend(uc)
-            if detect_events:
-                new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]),
-                                    _refiner(stepper, ua, ub, a, T))
-                events.extend(new)
-                if stop_at and stop_time is None:
-                    hit = [e for e in new if e["kind"] == stop_at]
-                    if hit:
-                        stop_time = hit[0]["t"] + stop_delay
-            if progress:
-                print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
-            if stop_time is not None and ts[-1] >= stop_time:
-                break
-            if b < tf:  # the run's bounds, between integrator calls
-                stepper.budget.check(b)
-                _limits.check_wall("simulate")
-        t_arr = np.array(ts)
-        X_arr = np.array(xs)
-        U_arr = np.array(us)
-        if stop_time is not None and stop_time < t_arr[-1]:
-            keep = t_arr <= stop_time
-            k = int(np.sum(keep))
-            ue = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], U_arr[k - 1:k + 1, c]) for c in range(nu)])
-            xe = X_arr[k - 1]
-            if t_arr[k - 1] < stop_time:
-                # integrate the last piece to the stop time (the torque is linear inside an output interval), so
-                # the final state — and the power balance there — is the integrator's, not an interpolation
-                xe = stepper.run(X_arr[k - 1], U_arr[k - 1], ue, stop_time - t_arr[k - 1], 1)[-1]
-            t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
-            X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
-            U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
-            events = [e for e in events if e["t"] <= stop_time]
-    except _limits.RunLimitExceeded as err:
-        # a bound ended the run (in a chunk, between chunks, in an event location or the last piece): it
-        # ends at the last stored output, and the result up to there is assembled when asked for
-        raise _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper) from None
+    for a, b in stepper.budget.windows(bounds, split=controller is None):
+        T = b - a
+        n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
+        xa = xs[-1]
+        if controller is not None:
+            ua = np.asarray(controller(a, xa[:model.nq], xa[nx // 2:nx]), float).ravel()
+            if ua.size != nu or not np.all(np.isfinite(ua)):
+                raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
+            ub = ua
+        else:
+            ua, ub = table(a, "right"), table(b, "left")
+        try:
+            Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
+        except SimulationError as err:
+            err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
+            raise
+        tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
+        uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
+        ts.extend(tc)
+        xs.extend(Xc)
+        us.extend(uc)
+        if detect_events:
+            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]),
+                                _refiner(stepper, ua, ub, a, T))
+            events.extend(new)
+            if stop_at and stop_time is None:
+                hit = [e for e in new if e["kind"] == stop_at]
+                if hit:
+                    stop_time = hit[0]["t"] + stop_delay
+        if progress:
+            print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
+        if stop_time is not None and ts[-1] >= stop_time:
+            break
+        if b < tf:  # the run's bounds, between integrator calls
+            stepper.check_bounds(b)
+    t_arr = np.array(ts)
+    X_arr = np.array(xs)
+    U_arr = np.array(us)
+    if stop_time is not None and stop_time < t_arr[-1]:
+        keep = t_arr <= stop_time
+        k = int(np.sum(keep))
+        ue = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], U_arr[k - 1:k + 1, c]) for c in range(nu)])
+        xe = X_arr[k - 1]
+        if t_arr[k - 1] < stop_time:
+            # integrate the last piece to the stop time (the torque is linear inside an output interval), so
+            # the final state — and the power balance there — is the integrator's, not an interpolation
+            xe = stepper.run(X_arr[k - 1], U_arr[k - 1], ue, stop_time - t_arr[k - 1], 1)[-1]
+        t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
+        X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
+        U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
+        events = [e for e in events if e["t"] <= stop_time]
     res = _assemble(model, pv, t_arr, X_arr, U_arr, events, power_tol)
     res.stats = {"n_steps": stepper.n_steps, "n_steps_refine": stepper.n_steps_refine, "n_chunks": len(bounds) - 1,
                  "mode": mode, "rtol": rtol, "atol": atol}
@@ -355,28 +353,25 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
 
 
 def _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper):
-    """The bound's error restated at the last stored output ``ts[-1]`` (its time, state and a lazily
-    assembled partial result)."""
+    """A bound's error restated at the run's last stored output ``ts[-1]``: its time, state and the result
+    up to there (assembled on first access of ``err.partial``)."""
     t_last, nx = float(ts[-1]), stepper.nx
     if isinstance(err, _limits.WallClockExceeded):
-        new = _limits.wall_error("simulate", _limits.current_limits(), t_reached=t_last)
-    else:  # the step budget: raised at a call's start or between calls, i.e. at ts[-1]
-        new = err
-    new.x_last, new.t_last, new.t_reached, new.t_fail = xs[-1][:nx], t_last, t_last, t_last
-    new._x_aug = xs[-1]
+        err = _limits.wall_error("simulate", _limits.current_limits(), t_reached=t_last)
+    err.x_last, err.t_last, err.t_reached, err.t_fail = xs[-1][:nx], t_last, t_last, t_last
+    err._x_aug = xs[-1]
     ts, xs, us, events = list(ts), list(xs), list(us), list(events)
-    new.partial = lambda: _partial(model, pv, ts, xs, us, events, power_tol, stepper, new, None, None, t_last, 1.0)
-    return new
+    err.partial = lambda: _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, None, None, t_last, 1.0)
+    return err
 
 
 def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
     """Integrate one chunk; on failure find the last good output by bisection and raise."""
-    nx = stepper.nx
     try:
         Xc = stepper.run(xa, ua, ub, T, n_out)
         ok = np.all(np.isfinite(Xc))
         reason = "the state became non-finite"
-    except _limits.RunLimitExceeded:  # the wall clock: the run ends where this call started (simulate says so)
+    except _limits.RunLimitExceeded:
         raise
     except RuntimeError as exc:
         ok, Xc = False, None
@@ -384,9 +379,7 @@ def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
         if "IDA_TOO_MUCH_WORK" in str(exc) and stepper.budget_binds:
             # one output interval needed more steps than the budget's cap: no bisection (it would repeat
             # the work); the run ends where this call started
-            limit = stepper.budget.cap_error(a)
-            limit.x_last, limit.t_last, limit._x_aug = xa[:nx], a, xa
-            raise limit from None
+            raise stepper.restate(stepper.budget.cap_error(a)) from None
     if ok:
         return Xc
     # bisection for the longest good prefix (resolution: one output interval)
@@ -397,13 +390,14 @@ def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
         try:
             xm = stepper.run(xa, ua, ua + (ub - ua) * mid / n_out, T * mid / n_out, 1, refine=True)[-1]
             good = np.all(np.isfinite(xm))
-        except RuntimeError:  # a failed prefix (the wall clock, a RuntimeError too, stops the loop)
+        except RuntimeError:  # a failed prefix (or the wall clock, which also ends the loop)
             good = False
         if good:
             lo, x_last, t_last = mid, xm, a + T * mid / n_out
         else:
             hi = mid
     t_fail = a + T * hi / n_out
+    nx = stepper.nx
     err = SimulationError(f"integration failed between t = {t_last:.6g} s and t = {t_fail:.6g} s: {reason}. "
                           f"Last good state at t = {t_last:.6g} s (attribute x_last; the run up to it: partial).",
                           t_fail=t_fail, reason=reason, x_last=x_last[:nx], t_last=t_last)
