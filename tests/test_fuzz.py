@@ -84,6 +84,15 @@ def test_form_finding_near_the_robot_ends_documented(values):
     _assert_documented(fuzz.run_case(values, jump=False, max_wall_s=MAX_WALL_S))
 
 
+@seed(15)
+@settings(max_examples=1, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+@given(designs("near"))
+def test_release_jump_near_the_robot_ends_documented(values):
+    """The default run's share of the jump fuzz: one design near the robot, 0.05 s after the release (the
+    slow run: 25, and ``benchmarks/fuzz.py`` hundreds)."""
+    _assert_documented(fuzz.run_case(values, jump=True, duration=0.05, max_wall_s=MAX_WALL_S))
+
+
 @pytest.mark.slow
 @seed(13)
 @_SLOW

@@ -48,6 +48,15 @@ def test_step_budget_accounting():
     assert b.window(2.0, first=False) == L.WINDOW_S  # 3001 steps in 1 s > 0.25 × 1000/s
     with run_limits(max_steps_per_second=1e6):
         assert StepBudget(0.0).window(1.0, first=False) == np.inf  # no steps yet: a cheap run
+        cheap = StepBudget(0.0)
+        assert list(cheap.windows([0.0, 1.0, 2.0])) == [(0.0, L.WINDOW_S), (L.WINDOW_S, 1.0), (1.0, 2.0)]
+        assert list(cheap.windows([0.0, 1.0], split=False)) == [(0.0, 1.0)]
+        busy = StepBudget(0.0)
+        spans = []
+        for a, b in busy.windows([0.0, 0.2]):  # steps at 0.5 × the rate: every call stays short
+            busy.note(0.5e6 * (b - a))
+            spans.append(round(b - a, 9))
+        assert spans == [L.WINDOW_S] * 4
 
 
 def test_limits_nest_and_only_tighten():
