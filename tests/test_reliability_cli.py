@@ -385,8 +385,10 @@ def test_sweep_curves_do_not_join_failed_points(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------------------------------------- every command
-#: Commands that neither simulate nor solve (their work is bounded by their input): no --max-wall.
-_UNBOUNDED = {"cache", "animate", "export"}
+#: Commands without --max-wall: those that neither simulate nor solve (their work is bounded by their
+#: input), and montecarlo, whose runs go to worker processes (each bounded by the default step budget of
+#: its process and recorded as failed when it ends at it; a study-wide wall limit is not offered).
+_UNBOUNDED = {"cache", "animate", "export", "montecarlo"}
 
 
 def test_every_command_that_simulates_or_solves_takes_the_run_bounds():
@@ -397,7 +399,7 @@ def test_every_command_that_simulates_or_solves_takes_the_run_bounds():
     ap = build_parser()
     sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
     names = {m.NAME for m in _commands()}
-    assert {"simulate", "info", "formfind", "sweep", "jump"} <= names
+    assert {"simulate", "info", "formfind", "sweep", "jump", "roll"} <= names
     for name in sorted(names - _UNBOUNDED):
         opts = {o for a in sub.choices[name]._actions for o in a.option_strings}
         assert "--max-wall" in opts, f"el-tensegrity {name} has no --max-wall"

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from ._common import add_params_arguments, load_params
+from ._common import add_params_arguments, check_output, load_params, number
+from .simulate import RTOL_RANGE
 
 NAME = "montecarlo"
 HELP = ("Monte-Carlo of N jumps of imperfect robots (cable rest lengths ± amplitude, seeded): apex and "
@@ -21,7 +22,8 @@ def add_arguments(ap) -> None:
     ap.add_argument("--release-delay", type=float, default=0.0, help="delay between the pair's releases, s")
     ap.add_argument("--after", type=float, default=6.0, help="longest time after the release waiting for rest, "
                     "s (default 6)")
-    ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
+    ap.add_argument("--rtol", type=number(*RTOL_RANGE), default=1e-6, help="IDAS relative tolerance (default "
+                    f"1e-6, range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
     ap.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     ap.add_argument("--scheduler", metavar="ADDRESS", default=None,
                     help="a Dask scheduler address (tcp://host:8786) to run on instead of local processes "
@@ -36,9 +38,8 @@ def run(args) -> int:
 
     if args.n < 1:
         raise ValueError(f"n = {args.n} is not allowed: must be an integer >= 1")
-    if not (0 < args.rtol < 1):
-        raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
     params = load_params(args)
+    check_output(args.out, "--out", directory=True)
     spec = MonteCarloSpec(base=params, fidelity=args.fidelity, torque=args.torque, ramp=args.ramp, hold=args.hold,
                           release_delay=args.release_delay, amplitude_m=args.amplitude, after_release_s=args.after,
                           rtol=args.rtol, atol=args.rtol * 1e-3)

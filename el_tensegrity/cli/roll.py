@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 
 from ._checks import check, report, summary_line
-from ._common import add_params_arguments, load_params
+from ._common import add_bounds_arguments, add_params_arguments, check_output, load_params, number, run_limits
+from .simulate import POWER_TOL_RANGE, RTOL_RANGE
 
 NAME = "roll"
 HELP = ("multi-jump run with the report's decision-and-actuation controller (sec. 4.4): per-jump table, "
@@ -37,12 +38,15 @@ def add_arguments(ap) -> None:
     ap.add_argument("--amplitude", type=float, default=0.003, help="perturbation amplitude, m (default 0.003)")
     ap.add_argument("--face", default="0,2,5", help="start face, 0-based node indices (default 0,2,5 = report "
                     "nodes 1, 3, 6)")
-    ap.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
-    ap.add_argument("--power-tol", type=float, default=1e-4,
-                    help="relative power-balance tolerance of the whole run (default 1e-4)")
+    ap.add_argument("--rtol", type=number(*RTOL_RANGE), default=1e-6, help="IDAS relative tolerance (default "
+                    f"1e-6, range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
+    ap.add_argument("--power-tol", type=number(*POWER_TOL_RANGE), default=1e-4,
+                    help="relative power-balance tolerance of the whole run (default 1e-4, range "
+                         f"{POWER_TOL_RANGE[0]:g}..{POWER_TOL_RANGE[1]:g})")
     ap.add_argument("--out", metavar="DIR", default=None, help="write multijump.json, multijump.npz and "
                     "multijump_path.png there")
     ap.add_argument("--no-plot", action="store_true", help="do not write the top-view PNG")
+    add_bounds_arguments(ap)
 
 
 def _fmt(v, scale=1.0, spec=".1f", none="–"):
@@ -68,10 +72,6 @@ def run(args) -> int:
     from ..scenarios.multijump import multi_jump
     from ..topology import icosahedron
 
-    if not (0 < args.rtol < 1):
-        raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
-    if not (math.isfinite(args.power_tol) and args.power_tol > 0):
-        raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be a finite number > 0")
     jumps, seconds = args.jumps, args.seconds
     if jumps is None and seconds is None:
         jumps = 3
@@ -86,15 +86,18 @@ def run(args) -> int:
         raise ValueError(f"--face = {args.face!r} is not allowed: must be a hull face of the icosahedron, e.g. "
                          f"{', '.join(','.join(map(str, sorted(f))) for f in topo.open_faces()[:3])}")
     params = load_params(args)
+    if args.out:
+        check_output(args.out, "--out", directory=True)
     model = build_model(topo, args.fidelity, ground=True)
     p = model.parameters(params) if args.imperfect is None else \
         imperfect_parameters(model, params, args.imperfect, args.amplitude)
     torque = params.motor_torque_Nm if args.torque is None else args.torque
     heading = None if args.heading is None else math.radians(args.heading)
-    run_ = multi_jump(model, p, jumps=jumps, duration=seconds, face=face, torque=torque,
-                      one_leg_torque=args.one_leg_torque, ramp=args.ramp, hold=args.hold,
-                      release_delay=args.release_delay, one_leg_rule=args.one_leg_rule, heading=heading,
-                      rtol=args.rtol, power_tol=args.power_tol, progress=True)
+    with run_limits(args):
+        run_ = multi_jump(model, p, jumps=jumps, duration=seconds, face=face, torque=torque,
+                          one_leg_torque=args.one_leg_torque, ramp=args.ramp, hold=args.hold,
+                          release_delay=args.release_delay, one_leg_rule=args.one_leg_rule, heading=heading,
+                          rtol=args.rtol, power_tol=args.power_tol, progress=True)
     s = run_.summary()
     robot = "perfect robot" if args.imperfect is None else f"imperfect robot (seed {args.imperfect}, ±{args.amplitude * 100:g} cm)"
     print(f"el-tensegrity roll: {s['n_jumps']} jumps in {s['duration_s']:.2f} s simulated ({args.fidelity}, {robot})")
