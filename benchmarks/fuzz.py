@@ -122,6 +122,8 @@ def check_jump(model, pv, res, m, power_tol: float = POWER_TOL) -> tuple[list[st
         bad.append("power residual inconsistent with the energies")
     for k in ("apex_rise_m", "clearance_m", "flight_time_s", "power_balance_relative", "rest_com_height_m"):
         v = m.get(k)
+        if k == "flight_time_s" and v is None and m.get("landed") is False:
+            continue  # still airborne at the end of the run: no flight time yet, as documented
         if not isinstance(v, (int, float)) or not math.isfinite(v):
             bad.append(f"metric {k} = {v}")
     if isinstance(m.get("flight_time_s"), float) and m["flight_time_s"] < 0:

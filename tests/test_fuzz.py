@@ -129,3 +129,19 @@ def test_figures_tally():
     f = fuzz.figures(recs)
     assert f["inputs"] == 3 and f["ok"] == 1 and f["clear error"] == 1 and f["hang"] == 1 and f["crash"] == 0
     assert f["clear_error_kinds"] == {"step budget": 1} and f["wall_max_s"] == 300.0
+
+
+def test_a_run_that_ends_airborne_has_no_flight_time_and_is_not_wrong():
+    """``flight_time_s`` is None while the robot is still airborne (``landed`` False) — documented, not a
+    silent wrong result; a None flight time of a run that landed is."""
+    import types
+
+    import numpy as np
+
+    res = types.SimpleNamespace(x=np.zeros((3, 2)), power_residual=np.zeros(3), energy={"total": np.zeros(3)},
+                                dissipated={"d": np.zeros(3)}, motor_work=np.zeros((3, 1)), energy_scale=1.0)
+    model = types.SimpleNamespace(n_constraints=0)
+    m = {"apex_rise_m": 0.1, "clearance_m": 0.05, "flight_time_s": None, "power_balance_relative": 1e-7,
+         "rest_com_height_m": 0.2, "landed": False}
+    assert fuzz.check_jump(model, None, res, m) == ([], None)
+    assert fuzz.check_jump(model, None, res, {**m, "landed": True})[0] == ["metric flight_time_s = None"]
