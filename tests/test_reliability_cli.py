@@ -442,3 +442,18 @@ def test_export_rest_pose_not_converged_is_a_physics_failure(tmp_path, monkeypat
     assert main(["export", str(tmp_path / "m"), "--topology", "prism", "--format", "mjcf"]) == 1
     assert "el-tensegrity export: failed (not converged): --rest formfind: the static equilibrium did not converge" \
         in _err(capsys)
+
+
+def test_info_ends_at_its_wall_clock_limit(tmp_path, capsys):
+    """``info --duration 100`` takes minutes; ``--max-wall 1`` ends it after about a second with exit code
+    1, the bound in the message and the failure record at ``--json``."""
+    import time
+
+    js = tmp_path / "i.json"
+    t = time.monotonic()
+    assert main(["info", "--fidelity", "lumped", "--duration", "100", "--max-wall", "1", "--json", str(js)]) == 1
+    assert time.monotonic() - t < 10
+    err = _err(capsys)
+    assert "el-tensegrity info: failed (wall-clock limit): integrate: wall-clock limit max_wall_s = 1 s reached" in err
+    rec = json.loads(js.read_text())
+    assert rec["status"] == "failed" and rec["failure"]["limit"] == "max_wall_s" and rec["failure"]["bound"] == 1

@@ -124,6 +124,20 @@ def test_the_alarm_interrupts_only_an_interruptible_call():
     assert 0.3 <= time.monotonic() - t0 and late < 0.2
 
 
+def test_a_call_that_starts_after_the_deadline_is_not_run(leg, optimal):
+    """The alarm fired during work that cannot be interrupted (a model build, bookkeeping): the next
+    integrator call ends at once instead of running to its end (``info --max-wall 1`` ran for 4 min)."""
+    pv, x0 = _drop(leg, optimal, height=0.0)
+    t = time.monotonic()
+    with run_limits(max_wall_s=0.2):
+        time.sleep(0.3)
+        with pytest.raises(WallClockExceeded, match="integrate: wall-clock limit max_wall_s = 0.2 s reached"):
+            integrate(leg, x0, pv, np.linspace(0.0, 50.0, 11))
+        with pytest.raises(WallClockExceeded, match="simulate: wall-clock limit max_wall_s = 0.2 s reached at t = 0 s"):
+            simulate(leg, pv, x0, None, (0.0, 50.0), mode="interpreted")
+    assert time.monotonic() - t < 1.5
+
+
 # ---------------------------------------------------------------------------------------------- simulate
 def test_simulate_ends_at_its_step_budget_with_the_run_so_far(leg, optimal):
     pv, x0 = _drop(leg, optimal)

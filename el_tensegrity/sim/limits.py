@@ -183,6 +183,8 @@ def interruptible():
     """Inside this block a CasADi call (IDAS, CVODES, IPOPT poll for interrupts in their callbacks) is
     interrupted at the deadline; outside it the alarm only marks the deadline, which the caller checks
     between calls (:func:`check_wall`) — so bookkeeping between calls is never cut in half."""
+    if deadline_passed():  # the alarm fired before the call (outside a region it only marked the deadline)
+        raise _Deadline()
     prev, _ALARM.region = _ALARM.region, True
     try:
         yield
