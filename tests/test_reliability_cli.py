@@ -457,3 +457,9 @@ def test_info_ends_at_its_wall_clock_limit(tmp_path, capsys):
     assert "el-tensegrity info: failed (wall-clock limit): integrate: wall-clock limit max_wall_s = 1 s reached" in err
     rec = json.loads(js.read_text())
     assert rec["status"] == "failed" and rec["failure"]["limit"] == "max_wall_s" and rec["failure"]["bound"] == 1
+
+
+def test_formfind_ends_at_its_wall_clock_limit(capsys):
+    assert main(["formfind", "--fidelity", "lumped", "--max-wall", "0.05"]) == 1
+    assert "el-tensegrity formfind: failed (wall-clock limit): formfind: wall-clock limit max_wall_s = 0.05 s" \
+        in _err(capsys)

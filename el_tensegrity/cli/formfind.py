@@ -45,7 +45,7 @@ def _figure(res, value: float, fmt: str) -> str:
 
 
 def run(args) -> int:
-    from ..sim.limits import check_wall
+    from ..sim.limits import interrupt_at_deadline
     from ..statics import formfind
 
     params = load_params(args)
@@ -55,9 +55,9 @@ def run(args) -> int:
                          f"motor_torque_limit_Nm = {params.motor_torque_limit_Nm!r} N·m")
     if args.json:
         check_output(args.json, "--json")
-    with run_limits(args) as limits:
-        res = formfind(params, args.torque, fidelity=args.fidelity, bc=args.bc, face=face)
-        check_wall("formfind", limits)  # IPOPT's iterations are bounded; the wall limit is checked after
+    with run_limits(args):
+        with interrupt_at_deadline("formfind"):  # IPOPT polls for the alarm's interrupt in its iterations
+            res = formfind(params, args.torque, fidelity=args.fidelity, bc=args.bc, face=face)
     r, c = res.relaxed, res.compressed
     face = r.face
     labels = r.leg_labels

@@ -40,7 +40,8 @@ from dataclasses import dataclass, replace
 
 __all__ = ["DEFAULT_MAX_STEPS_PER_SECOND", "STEP_BUDGET_FLOOR", "OUTPUT_FLOOR", "BURST", "WINDOW_S", "RunLimitExceeded",
            "StepBudgetExceeded", "WallClockExceeded", "Limits", "current_limits", "run_limits", "StepBudget",
-           "check_wall", "deadline_passed", "interruptible", "interrupted_by_deadline", "wall_error", "bounded"]
+           "check_wall", "deadline_passed", "interruptible", "interrupt_at_deadline", "interrupted_by_deadline",
+           "wall_error", "bounded"]
 
 #: Integrator steps allowed per simulated second.  The standard jump takes ≈ 7.7 k steps/s (19 k for
 #: 2.5 s at rtol 1e-6); 10⁵ leaves a margin of 13× for stiffer designs and tighter tolerances.
@@ -190,6 +191,20 @@ def interruptible():
         yield
     finally:
         _ALARM.region = prev
+
+
+@contextmanager
+def interrupt_at_deadline(where: str):
+    """Run a whole block as interruptible (any CasADi call in it, an IPOPT solve included, and its Python
+    code): at the deadline it ends with :class:`WallClockExceeded` saying ``where``, and is checked once
+    more at its end (a solver that caught the interrupt returns normally).  For work whose state may be
+    abandoned — a command's computation, not a library routine with bookkeeping to finish."""
+    try:
+        with interruptible():
+            yield
+    except _Deadline:
+        raise wall_error(where, current_limits()) from None
+    check_wall(where)
 
 
 @contextmanager
