@@ -106,11 +106,20 @@ def test_stop_at_touch_down(optimal):
     m = build_model(single_bar(0.3), "jointed", ground=True)
     pv = m.parameters(optimal)
     x0 = np.r_[0.0, 0, 0.02, 0.3, 0, 0.02, np.zeros(6)]
-    r = simulate(m, pv, x0, None, (0.0, 1.0), mode="interpreted", stop_at="touch-down", rtol=1e-9, atol=1e-12)
-    assert r.t[-1] == pytest.approx(np.sqrt(2 * 0.02 / optimal.gravity_m_s2), rel=1e-4)
+    t_fall = np.sqrt(2 * 0.02 / optimal.gravity_m_s2)
+    kw = dict(mode="interpreted", stop_at="touch-down", rtol=1e-9, atol=1e-12)
+    r = simulate(m, pv, x0, None, (0.0, 1.0), event_location="reintegrate", **kw)
+    assert r.t[-1] == pytest.approx(t_fall, rel=1e-4)
     assert [e["kind"] for e in r.events] == ["touch-down"]
     # the final state is integrated to the stop time, not interpolated: the balance holds there too
     assert r.power_balance_relative < 1e-6
+    # on the cubic Hermite between the 1 ms outputs the touch-down is within O(h² Δa) of it: the right output
+    # already feels the contact deceleration (measured 15 µs early); the default re-integrates contact events
+    h = simulate(m, pv, x0, None, (0.0, 1.0), event_location="hermite", **kw)
+    assert [e["kind"] for e in h.events] == ["touch-down"]
+    assert abs(h.t[-1] - t_fall) < 50e-6
+    d = simulate(m, pv, x0, None, (0.0, 1.0), **kw)
+    assert d.t[-1] == pytest.approx(r.t[-1], abs=1e-9)
 
 
 # ---------------------------------------------------------------------------------------------- the robot
@@ -128,7 +137,11 @@ def test_standard_jump_event_order_and_power_balance(robot_ground, optimal):
     assert kinds[:3] == ["take-off", "apex", "touch-down"]
     assert res.event("take-off")["t"] > 1.5  # after release
     assert m["apex_rise_m"] > 0.05 and m["flight_time_s"] > 0.1 and m["clearance_m"] > 0
-    assert m["power_balance_relative"] < 1e-5
+    # the default accuracy keeps the balance inside simulate's 1e-4 check (measured 4.2e-5) and it
+    # tightens with the tolerances (legacy, rtol 1e-6: measured 4e-7)
+    assert m["power_balance_relative"] < 1e-4
+    _, leg = standard_jump(robot_ground, optimal, accuracy="legacy")
+    assert leg["power_balance_relative"] < 1e-5
 
 
 @pytest.mark.slow
@@ -236,13 +249,17 @@ def test_body_launched_in_the_air_reports_its_apex_and_landing(optimal):
     pv = m.parameters(optimal)
     z0, vz, g = 0.02, 0.5, optimal.gravity_m_s2
     x0 = np.r_[0.0, 0, z0, 0.3, 0, z0, 0, 0, vz, 0, 0, vz]
-    r = simulate(m, pv, x0, None, (0.0, 0.3), mode="interpreted", rtol=1e-10, atol=1e-12, stop_at="touch-down")
-    assert [e["kind"] for e in r.events] == ["apex", "touch-down"]
-    ap = r.event("apex")
-    assert ap["t"] == pytest.approx(vz / g, rel=1e-6)
-    assert ap["com_z"] == pytest.approx(z0 + vz ** 2 / (2 * g), rel=1e-9)
     t_td = (vz + np.sqrt(vz ** 2 + 2 * g * z0)) / g
-    assert r.event("touch-down")["t"] == pytest.approx(t_td, rel=1e-5)
+    for loc, td_tol in (("hermite", 2e-5), ("auto", 1e-6), ("reintegrate", 1e-6)):
+        r = simulate(m, pv, x0, None, (0.0, 0.3), mode="interpreted", rtol=1e-10, atol=1e-12, stop_at="touch-down",
+                     event_location=loc)
+        assert [e["kind"] for e in r.events] == ["apex", "touch-down"]
+        ap = r.event("apex")
+        # in flight the COM moves on a parabola: its Hermite interpolant is exact
+        assert ap["t"] == pytest.approx(vz / g, rel=1e-6)
+        assert ap["com_z"] == pytest.approx(z0 + vz ** 2 / (2 * g), rel=1e-9)
+        # the touch-down interval ends in contact: the Hermite location is O(h² Δa) early (measured 1.6 µs)
+        assert abs(r.event("touch-down")["t"] - t_td) < td_tol, loc
 
 
 def test_failed_run_carries_the_result_up_to_the_last_good_state(optimal):
@@ -254,7 +271,8 @@ def test_failed_run_carries_the_result_up_to_the_last_good_state(optimal):
     pv = m.parameters(optimal)
     x0 = np.r_[0.0, 0, 0.01, 0.3, 0, 0.01, np.zeros(6)]
     with pytest.raises(SimulationError) as ei:
-        simulate(m, pv, x0, None, (0.0, 0.2), mode="interpreted", max_chunk=0.02, max_num_steps=40)
+        simulate(m, pv, x0, None, (0.0, 0.2), mode="interpreted", max_chunk=0.02, max_num_steps=40,
+                 accuracy="legacy")
     e = ei.value
     part = e.partial
     assert isinstance(part, SimulationResult)
@@ -283,20 +301,42 @@ def test_standard_jump_apex_converges_as_rtol_is_tightened(robot_ground, optimal
 
 
 @pytest.mark.slow
+def test_default_accuracy_agrees_with_the_tight_reference_on_the_standard_jump(robot_ground, optimal):
+    """The fast default (rtol 1e-5, atol 1e-7 m / 1e-5 m/s / 1e-5 J, structured Jacobian, events located
+    "auto") and the reference preset (rtol 1e-9, atol 1e-12) from one rest state: apex, clearance and flight
+    time within 0.5 % (measured: apex −2.6e-5, see docs/performance.md), and the fast run takes fewer
+    than half the steps."""
+    from el_tensegrity.scenarios import rest_state, standard_jump
+
+    m = robot_ground
+    pv = m.parameters(optimal)
+    x0 = rest_state(m, pv)
+    fast = standard_jump(m, pv, x0=x0)[1]
+    ref = standard_jump(m, pv, x0=x0, accuracy="reference")[1]
+    assert fast["took_off"] and fast["landed"] and ref["took_off"] and ref["landed"]
+    for k in ("apex_com_height_m", "clearance_m", "flight_time_s"):
+        assert fast[k] == pytest.approx(ref[k], rel=5e-3), (k, fast[k], ref[k])
+    assert fast["n_steps"] < 0.5 * ref["n_steps"]
+
+
+@pytest.mark.slow
 def test_apex_event_is_the_ballistic_apex_of_the_take_off_state(robot_ground, optimal):
     """After take-off only gravity acts on the COM, so the located apex (cubic Hermite of the COM height on
-    the event sub-grid) must equal z + vz²/(2g) of the located take-off state.  Tolerance 2e-9 m: the
-    take-off state is interpolated linearly on a 15.6 µs sub-grid (COM height error ≤ g h²/8 = 3e-10 m);
-    measured 4.6e-10 m at rtol 1e-6 (4.2e-10 m at rtol 1e-9)."""
+    the event sub-grid) must equal z + vz²/(2g) of the located take-off state.  Tolerance 2e-9 m at rtol
+    1e-6 (the legacy preset): the take-off state is interpolated linearly on a 15.6 µs sub-grid (COM height
+    error ≤ g h²/8 = 3e-10 m); measured 4.6e-10 m (4.2e-10 m at rtol 1e-9).  At the default accuracy the
+    integrator's own error in flight dominates (Newton iterates converged to the velocity atol 1e-5 m/s;
+    measured 7.4e-9 m): bound 1e-7 m."""
     from el_tensegrity.scenarios import rest_state, standard_jump
     from el_tensegrity.sim import guard
 
     m = robot_ground
     pv = m.parameters(optimal)
-    res, _ = standard_jump(m, pv, x0=rest_state(m, pv), stop_at="apex")
-    to, ap = res.event("take-off"), res.event("apex")
-    z_ballistic = float(guard(m, "ballistic_apex")(to["x"], pv))
-    assert abs(ap["com_z"] - z_ballistic) < 2e-9
+    for accuracy, tol in (("default", 1e-7), ("legacy", 2e-9)):
+        res, _ = standard_jump(m, pv, x0=rest_state(m, pv), stop_at="apex", accuracy=accuracy)
+        to, ap = res.event("take-off"), res.event("apex")
+        z_ballistic = float(guard(m, "ballistic_apex")(to["x"], pv))
+        assert abs(ap["com_z"] - z_ballistic) < tol, accuracy
     # and the apex time is the take-off time plus vz/g
     assert ap["t"] == pytest.approx(to["t"] + to["com_vz"] / optimal.gravity_m_s2, abs=1e-6)
     assert res.t[-1] == pytest.approx(ap["t"])  # stop_at="apex" stops there
@@ -314,7 +354,7 @@ def test_simulated_rest_state_agrees_with_contact_form_finding(robot_ground, opt
 
     m = robot_ground
     pv = m.parameters(optimal)
-    x = rest_state(m, pv)
+    x = rest_state(m, pv, method="settle")
     eq = formfind(optimal, bc="contact").relaxed
     assert eq.ok
     A, B = x[:m.nq].reshape(-1, 3), eq.q.reshape(-1, 3).copy()

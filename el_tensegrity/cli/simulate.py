@@ -32,8 +32,12 @@ def add_arguments(ap) -> None:
                     help="scenario (default standard-jump)")
     ap.add_argument("--torque", type=float, default=None, help="jump torque on the grounded parallel pair, N·m "
                     "(default: the parameters' motor_torque_Nm, 50; at most motor_torque_limit_Nm)")
-    ap.add_argument("--rtol", type=number(*RTOL_RANGE), default=1e-6, help="IDAS relative tolerance (default "
-                    f"1e-6, range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
+    ap.add_argument("--accuracy", default=None, choices=["default", "reference", "legacy"],
+                    help="tolerance preset (default: 'default' for the jumps — rtol 1e-5, atol 1e-7 m / 1e-5 m/s / "
+                         "1e-5 J, the apex within 1e-4 of the tight reference —, 'legacy' for settle — rtol 1e-6, "
+                         "atol 1e-9: its power balance needs it —; reference: rtol 1e-9)")
+    ap.add_argument("--rtol", type=number(*RTOL_RANGE), default=None, help="IDAS relative tolerance overriding the "
+                    f"preset's (range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
     ap.add_argument("--power-tol", type=number(*POWER_TOL_RANGE), default=POWER_TOL, help="relative power-balance "
                     f"residual allowed (default {POWER_TOL:g}, range {POWER_TOL_RANGE[0]:g}..{POWER_TOL_RANGE[1]:g}); "
                     "above it the exit code is 1")
@@ -56,6 +60,7 @@ def plot_result(res, metrics, path) -> None:
 def run(args) -> int:
     from ..model import build_model
     from ..scenarios import SCENARIOS, check_torque
+    from ..sim import IntegratorOptions
     from ..topology import icosahedron
 
     from ..sim.integrators import model_functions_for
@@ -73,7 +78,8 @@ def run(args) -> int:
     mode = "interpreted" if args.interpreted else "compiled"
     model_functions_for(model, mode, progress=True)  # a first compile is not part of the run's wall limit
     fn = SCENARIOS[args.scenario]
-    kw = {"mode": mode, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
+    accuracy = args.accuracy or ("legacy" if args.scenario == "settle" else "default")  # the scenario's own
+    kw = {"mode": mode, "accuracy": accuracy, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
     if args.scenario != "settle":
         kw["torque"] = torque
     try:
@@ -84,9 +90,12 @@ def run(args) -> int:
             raise PhysicsError(str(exc), "not at rest") from exc
         raise
     m["wall_time_s"] = time.perf_counter() - t0
-    m.update({"fidelity": args.fidelity, "mode": mode, "rtol": args.rtol, "params_source": params_source(args),
+    rtol = IntegratorOptions(accuracy=accuracy, rtol=args.rtol).tolerances[0]
+    m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": accuracy, "rtol": rtol,
+              "params_source": params_source(args),
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
-    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, rtol {args.rtol:g})")
+    print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, accuracy {accuracy}, "
+          f"rtol {rtol:g})")
     print(f"  {describe_params(args)}")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":
