@@ -141,11 +141,12 @@ def test_a_call_that_starts_after_the_deadline_is_not_run(leg, optimal):
 # ---------------------------------------------------------------------------------------------- simulate
 def test_simulate_ends_at_its_step_budget_with_the_run_so_far(leg, optimal):
     pv, x0 = _drop(leg, optimal)
-    full = simulate(leg, pv, x0, None, (0.0, 0.3), mode="interpreted")  # the default budget is ample
+    # tight tolerances, so the drop takes more steps than the budget's floor (the budget can bind)
+    full = simulate(leg, pv, x0, None, (0.0, 0.3), mode="interpreted", accuracy="legacy")
     rate = full.stats["n_steps"] / 0.3
-    assert full.stats["n_steps"] < L.DEFAULT_MAX_STEPS_PER_SECOND * 0.3
+    assert 2 * L.STEP_BUDGET_FLOOR < full.stats["n_steps"] < L.DEFAULT_MAX_STEPS_PER_SECOND * 0.3
     with pytest.raises(StepBudgetExceeded) as ei:
-        simulate(leg, pv, x0, None, (0.0, 0.3), mode="interpreted", max_steps_per_second=rate / 20)
+        simulate(leg, pv, x0, None, (0.0, 0.3), mode="interpreted", accuracy="legacy", max_steps_per_second=rate / 20)
     e = ei.value
     assert 0 < e.t_reached < 0.3 and e.bound == pytest.approx(rate / 20) and e.used > e.bound * e.t_reached
     assert "simulate: step budget exhausted at t =" in str(e) and "--max-steps-per-second" in str(e)
@@ -180,8 +181,8 @@ def test_a_block_bounds_every_simulation_inside(leg, optimal):
     """``run_limits`` reaches simulations started deep inside other code (a scenario's rest state …)."""
     pv, x0 = _drop(leg, optimal)
 
-    def deep():
-        return simulate(leg, pv, x0, None, (0.0, 0.3), mode="interpreted")
+    def deep():  # tight tolerances: more steps than the budget's floor
+        return simulate(leg, pv, x0, None, (0.0, 0.3), mode="interpreted", accuracy="legacy")
 
     with run_limits(max_steps_per_second=10):
         with pytest.raises(StepBudgetExceeded):

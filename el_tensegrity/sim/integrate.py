@@ -75,10 +75,12 @@ def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: fl
     try:
         with _limits.interruptible():
             X, _ = I(x0, np.zeros(len(DISSIPATION_TERMS) + model.nu), pvec, u, u, span)
-    except (RuntimeError, _limits._Deadline) as exc:
+    except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
         if _limits.interrupted_by_deadline(exc):
             raise _limits.wall_error("integrate", _limits.current_limits(), t_reached=float(t_grid[0]),
                                      x_last=x0, t_last=float(t_grid[0])) from None
+        if not isinstance(exc, RuntimeError):
+            raise
         if "TOO_MUCH_WORK" in str(exc) and cap < max_num_steps:
             raise budget.cap_error(float(t_grid[0]), x_last=x0, t_last=float(t_grid[0])) from None
         raise IntegrationError(f"{method} failed between t = {t_grid[0]} and {t_grid[-1]} s: {exc}",

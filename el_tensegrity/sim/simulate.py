@@ -172,7 +172,7 @@ class _Stepper:
         try:
             with _limits.interruptible():  # the wall-clock alarm may end this call
                 X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
-        except (RuntimeError, _limits._Deadline) as exc:
+        except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
             if _limits.interrupted_by_deadline(exc):
                 raise self.restate(_limits.wall_error("simulate", _limits.current_limits())) from None
             raise
