@@ -463,3 +463,16 @@ def test_formfind_ends_at_its_wall_clock_limit(capsys):
     assert main(["formfind", "--fidelity", "lumped", "--max-wall", "0.05"]) == 1
     assert "el-tensegrity formfind: failed (wall-clock limit): formfind: wall-clock limit max_wall_s = 0.05 s" \
         in _err(capsys)
+
+
+def test_a_jump_without_gravity_is_refused_before_it_runs(tmp_path, monkeypatch, capsys):
+    """A valid design with ``gravity_m_s2 = 0`` (allowed: statics in free space) ran a whole release jump,
+    then failed in the jump metrics (found by the fuzz harness); it is refused first, naming the field."""
+    import importlib
+
+    jumps = importlib.import_module("el_tensegrity.scenarios.jumps")
+    _forbid(monkeypatch, jumps, "simulate")
+    f = tmp_path / "zero_g.toml"
+    f.write_text("gravity_m_s2 = 0.0\n")
+    assert main(["simulate", "--scenario", "release-jump", "--params", str(f)]) == 2
+    assert "gravity_m_s2 = 0.0 is not allowed for a rest state or a jump: must be > 0" in _err(capsys)

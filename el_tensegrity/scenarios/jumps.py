@@ -54,9 +54,12 @@ def check_torque(torque, limit: float = math.inf, name: str = "torque") -> float
 
 def _checked_pvec(model, params, torque):
     """``(p, torque)``: the parameter vector and the jump torque — ``p``'s ``motor_torque`` when ``torque``
-    is None — checked against ``p``'s ``motor_torque_limit``."""
+    is None — checked against ``p``'s ``motor_torque_limit``; ``p``'s gravity must be > 0."""
     pv = _pvec(model, params)
     vals = model.layout.unpack(pv)
+    g = float(vals["gravity"][0])
+    if not g > 0:  # checked before any simulation: the rest on the ground and the jump figures need weight
+        raise ValueError(f"gravity_m_s2 = {g!r} is not allowed for a rest state or a jump: must be > 0 (m/s^2)")
     if torque is None:
         torque = float(vals["motor_torque"][0])
     return pv, check_torque(torque, float(vals["motor_torque_limit"][0]))
