@@ -16,7 +16,8 @@ and classified (:data:`OUTCOMES`):
 * ``ok`` — every stage finished with a finite result whose checks pass (form finding: a documented
   status with finite figures, no U/h for an invalid state; jump: finite trajectory, power balance within
   ``--power-tol``, rigid members within 1e-6 m, finite metrics);
-* ``clear error`` — a documented failure: a refused design (``ParameterError``), a documented statics
+* ``clear error`` — a documented failure: a refused design (``ParameterError``, or a ``ValueError`` from a
+  stage that refuses it, e.g. a jump without gravity), a documented statics
   status other than converged, an integration failure (``SimulationError``), a run bound
   (``RunLimitExceeded``), a rest state not reached, a failed power check; its ``kind`` says which;
 * ``crash`` — any other exception (what the CLI would report as an internal error, exit 3);
@@ -47,6 +48,9 @@ import numpy as np
 
 OUTCOMES = ("ok", "clear error", "crash", "hang", "silent wrong")
 POWER_TOL = 1e-4
+#: Rigid-member drift allowed at the end of a jump (m), for the accuracy preset the harness runs at
+#: (``legacy``: rtol 1e-6, atol 1e-9; the optimal robot's 0.2 s release jump at 40 N·m: 3e-8 m).  The default preset
+#: (rtol 1e-5, atol 1e-7 m) lets the standard robot itself drift 5–18 µm, so this bound does not apply to it.
 MEMBER_TOL_M = 1e-6
 
 BOXES = {
@@ -145,7 +149,8 @@ def _clear_errors():
     from el_tensegrity.sim import IntegrationError, SimulationError
     from el_tensegrity.sim.limits import RunLimitExceeded
 
-    out = [ParameterError, SimulationError, IntegrationError, RunLimitExceeded]
+    # ValueError: an input the library refuses with a one-line message (the CLI's exit code 2)
+    out = [ParameterError, SimulationError, IntegrationError, RunLimitExceeded, ValueError]
     try:
         from el_tensegrity.scenarios import RestStateError
 
@@ -162,7 +167,7 @@ def _kind(exc) -> str:
     name = type(exc).__name__
     if name == "RuntimeError" and "not at rest" in str(exc):
         return "not at rest"
-    return {"ImplausibleParameters": "implausible", "ParameterError": "invalid"}.get(name, name)
+    return {"ImplausibleParameters": "implausible", "ParameterError": "invalid", "ValueError": "refused"}.get(name, name)
 
 
 _MODELS: dict = {}
@@ -178,7 +183,7 @@ def _model(fidelity: str):
 
 
 def run_case(values: dict, *, jump: bool = True, fidelity: str = "jointed", mode: str = "compiled",
-             duration: float = 0.2, torque_fraction: float = 0.8, rtol: float = 1e-6, power_tol: float = POWER_TOL,
+             duration: float = 0.2, torque_fraction: float = 0.8, accuracy: str = "legacy", power_tol: float = POWER_TOL,
              max_wall_s: float | None = 120.0, max_steps_per_second: float | None = None) -> dict:
     """Run one design through the stages; a JSON-ready record with ``outcome`` (:data:`OUTCOMES`),
     ``stage`` (where it ended), ``kind`` and ``message``."""
@@ -194,7 +199,7 @@ def run_case(values: dict, *, jump: bool = True, fidelity: str = "jointed", mode
     t0 = time.perf_counter()
 
     def end(outcome, kind, message):
-        rec.update(outcome=outcome, kind=kind, message=(message or "")[:500])
+        rec.update(outcome=outcome, kind=kind, message=(message or "")[:1500])
         rec["wall_s"]["total"] = time.perf_counter() - t0
         return rec
 
@@ -225,7 +230,7 @@ def run_case(values: dict, *, jump: bool = True, fidelity: str = "jointed", mode
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the power balance is checked below
             with run_limits(max_wall_s=max_wall_s, max_steps_per_second=max_steps_per_second):
-                res, m = release_jump(model, pv, torque, mode=mode, rtol=rtol, duration=duration,
+                res, m = release_jump(model, pv, torque, mode=mode, accuracy=accuracy, duration=duration,
                                       power_tol=power_tol)
         rec["wall_s"]["jump"] = time.perf_counter() - t
         rec["n_steps"] = m.get("n_steps")
@@ -242,9 +247,9 @@ def run_case(values: dict, *, jump: bool = True, fidelity: str = "jointed", mode
     except RuntimeError as exc:
         if "not at rest" in str(exc):
             return end("clear error", "not at rest", str(exc))
-        return end("crash", type(exc).__name__, traceback.format_exc(limit=6))
+        return end("crash", type(exc).__name__, f"{exc}\n" + traceback.format_exc(limit=-4))
     except Exception as exc:  # noqa: BLE001
-        return end("crash", type(exc).__name__, traceback.format_exc(limit=6))
+        return end("crash", type(exc).__name__, f"{exc}\n" + traceback.format_exc(limit=-4))
 
 
 # ---------------------------------------------------------------------------------------------- the CLI

@@ -86,11 +86,15 @@ def test_form_finding_near_the_robot_ends_documented(values):
 
 @seed(15)
 @settings(max_examples=1, deadline=None, database=None, suppress_health_check=list(HealthCheck))
-@given(designs("near"))
+@given(designs("near").filter(lambda v: v["gravity_m_s2"] > 0))
 def test_release_jump_near_the_robot_ends_documented(values):
     """The default run's share of the jump fuzz: one design near the robot, 0.05 s after the release (the
-    slow run: 25, and ``benchmarks/fuzz.py`` hundreds)."""
-    _assert_documented(fuzz.run_case(values, jump=True, duration=0.05, max_wall_s=MAX_WALL_S))
+    slow run: 25, and ``benchmarks/fuzz.py`` hundreds).  With gravity: a jump without it is refused before
+    it runs (``test_a_jump_without_gravity_is_refused_before_it_runs``), which would make this one example
+    a refusal."""
+    rec = fuzz.run_case(values, jump=True, duration=0.05, max_wall_s=MAX_WALL_S)
+    _assert_documented(rec)
+    assert rec["stage"] == "jump" or rec["kind"] == "implausible", rec
 
 
 @pytest.mark.slow

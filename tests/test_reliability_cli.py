@@ -460,8 +460,10 @@ def test_info_ends_at_its_wall_clock_limit(tmp_path, capsys):
 
 
 def test_formfind_ends_at_its_wall_clock_limit(capsys):
-    assert main(["formfind", "--fidelity", "lumped", "--max-wall", "0.05"]) == 1
-    assert "el-tensegrity formfind: failed (wall-clock limit): formfind: wall-clock limit max_wall_s = 0.05 s" \
+    """A limit shorter than any solve (a warm lumped solve takes ~6 ms): the solve is interrupted or not
+    started, never reported as done."""
+    assert main(["formfind", "--fidelity", "lumped", "--max-wall", "1e-6"]) == 1
+    assert "el-tensegrity formfind: failed (wall-clock limit): formfind: wall-clock limit max_wall_s = 1e-06 s" \
         in _err(capsys)
 
 

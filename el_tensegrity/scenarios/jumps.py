@@ -35,10 +35,15 @@ from ..topology import DEFAULT_FACE
 from .metrics import MIN_FLIGHT_S, jump_metrics as flight_metrics
 
 __all__ = ["rest_state", "REST_METHODS", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
-           "jump_actuation", "DEFAULT_FACE"]
+           "jump_actuation", "DEFAULT_FACE", "RestStateError"]
 
 #: model → {(parameters hash, face, torque, settling options): rest state}; an entry dies with its model
 _REST_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+class RestStateError(RuntimeError):
+    """The rest state was not reached: the settle did not come to rest, or the contact form finding failed
+    or left an unbalanced force (a physics failure, the CLI's exit code 1)."""
 
 
 def check_torque(torque, limit: float = math.inf, name: str = "torque") -> float:
@@ -132,7 +137,7 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method:
     if fres > force_tol:
         how = (f"after {duration} s of settling" if method == "settle"
                else "at the form-finding equilibrium (bc='contact')")
-        raise RuntimeError(f"rest_state: not at rest {how}: max unbalanced node force {fres:.3g} N > force_tol = "
+        raise RestStateError(f"rest_state: not at rest {how}: max unbalanced node force {fres:.3g} N > force_tol = "
                            f"{force_tol} N" + ("; increase duration" if method == "settle" else
                                                "; try method='settle'"))
     per_model[key] = x.copy()
@@ -180,7 +185,7 @@ def _form_found(model, pv, face, U, force_tol) -> np.ndarray:
             pt = get_solver(model=model, bc="contact", face=tuple(face)).find(pv, U, q0=q, torque_limit=limit)
             q = pt.q
     if not (pt.finite and pt.solver_ok):
-        raise RuntimeError(f"rest_state: the form finding on face {tuple(face)} failed ({pt.attempts}); try "
+        raise RestStateError(f"rest_state: the form finding on face {tuple(face)} failed ({pt.attempts}); try "
                            f"method='settle'")
     return np.r_[q, np.zeros(model.nq)]
 
