@@ -144,21 +144,26 @@ def _run_profile(args) -> int:
 
     prof = load_profile(args.torque_profile)
     params = Params.from_dict(prof.params) if (prof.params and not args.params) else load_params(args)
+    if args.json:
+        check_output(args.json, "--json")
+    if args.plot:
+        check_output(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     model = build_model(icosahedron(), prof.model.get("fidelity", args.fidelity), ground=True)
     prof.check_motors(model.nu)
     pv = model.parameters(params)
     face = tuple(prof.start.get("face") or (0, 2, 5))
     x0 = np.asarray(prof.start.get("x0") or [], float)
-    x_rest = rest_state(model, pv, face, 0.0)
-    if x0.size != model.nx:
-        hold = float(prof.start.get("torque_Nm") or 0.0) if prof.start["state"] == "compressed" else 0.0
-        x0 = rest_state(model, pv, face, hold) if hold else x_rest
-    t0 = time.perf_counter()
-    t_end = float(prof.t_s[-1]) + 1.0
     mode = "interpreted" if args.interpreted else "compiled"
     accuracy = args.accuracy or "default"
-    res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
-                   power_tol=args.power_tol, progress=True)
+    t0 = time.perf_counter()
+    with run_limits(args):
+        x_rest = rest_state(model, pv, face, 0.0)
+        if x0.size != model.nx:
+            hold = float(prof.start.get("torque_Nm") or 0.0) if prof.start["state"] == "compressed" else 0.0
+            x0 = rest_state(model, pv, face, hold) if hold else x_rest
+        t_end = float(prof.t_s[-1]) + 1.0
+        res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
+                       power_tol=args.power_tol, progress=True)
     t_rel = prof.t_release_s if prof.t_release_s is not None else 0.0
     rest_z = prof.start.get("rest_com_height_m")  # the producer's rest state (form found), else the settled one
     rest_z = float(model["com"](x_rest[:model.nq], x_rest[model.nq:], pv)[0][2]) if rest_z is None else float(rest_z)
