@@ -59,6 +59,16 @@ def test_step_budget_accounting():
         assert spans == [L.WINDOW_S] * 4
 
 
+def test_the_default_budget_scales_with_the_tolerance():
+    """Tighter tolerances take more steps (BDF order 2: ∝ rtol^(-1/3)); a budget someone set stays as set."""
+    base = L.DEFAULT_MAX_STEPS_PER_SECOND
+    assert L.default_rate(1e-5) == L.default_rate(1e-6) == L.default_rate(None) == base
+    assert L.default_rate(1e-9) == pytest.approx(10 * base)
+    assert StepBudget(rtol=1e-9).per_second == pytest.approx(10 * base)
+    with run_limits(max_steps_per_second=5000):
+        assert StepBudget(rtol=1e-12).per_second == 5000
+
+
 def test_limits_nest_and_only_tighten():
     assert current_limits().max_steps_per_second == L.DEFAULT_MAX_STEPS_PER_SECOND
     assert current_limits().deadline is None

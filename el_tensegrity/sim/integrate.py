@@ -68,7 +68,7 @@ def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: fl
     taus = (t_grid[1:] - t_grid[0]) / span
     taus[-1] = 1.0
     # the step budget: a cap per output interval (the widest one) and the total after the call
-    budget = _limits.StepBudget(t_grid[0], float(np.max(np.diff(t_grid))), "integrate")
+    budget = _limits.StepBudget(t_grid[0], float(np.max(np.diff(t_grid))), "integrate", rtol=rtol)
     cap = budget.max_num_steps()
     opts = IntegratorOptions(mode=mode, method=method, rtol=rtol, atol=atol, max_num_steps=min(max_num_steps, cap))
     I = interval_integrator(model, tuple(taus), opts)

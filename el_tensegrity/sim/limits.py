@@ -297,20 +297,39 @@ def interrupted_by_deadline(exc: BaseException, limits: Limits | None = None) ->
 
 
 # ------------------------------------------------------------------------------------------------ the budget
+#: The tolerance the default budget is sized for (the standard jump: ≈ 7.7 k steps per second at rtol 1e-6).
+BUDGET_REFERENCE_RTOL = 1e-6
+
+
+def default_rate(rtol: float | None, base: float = DEFAULT_MAX_STEPS_PER_SECOND) -> float:
+    """The default step budget for a run at relative tolerance ``rtol``: ``base · (1e-6/rtol)^(1/3)`` below
+    rtol 1e-6, ``base`` above.  A BDF method of order q takes steps ``h ∝ rtol^(1/(q+1))``; at order 2 (the
+    lowest IDAS uses for long) the step count grows as ``rtol^(-1/3)`` — 10× at the reference accuracy
+    1e-9, whose runs the unscaled budget stopped (7.4 k steps in the first 0.05 s of an OCP's verification)."""
+    if rtol is None or not rtol < BUDGET_REFERENCE_RTOL:
+        return base
+    return base * (BUDGET_REFERENCE_RTOL / rtol) ** (1.0 / 3.0)
+
+
 class StepBudget:
     """The step account of one run that starts at simulated time ``t0`` with outputs ``dt_out`` s apart:
     :attr:`max_num_steps` (the per-output-interval cap for SUNDIALS), :meth:`note` (steps taken, after
     each call), :meth:`check` / :meth:`charge` (raise :class:`StepBudgetExceeded` when over budget)."""
 
     def __init__(self, t0: float = 0.0, dt_out: float | None = None, where: str = "simulate",
-                 limits: Limits | None = None):
+                 limits: Limits | None = None, rtol: float | None = None):
         self.limits = limits or current_limits()
         self.t0, self.dt_out, self.where = float(t0), dt_out, where
         self.used = 0
+        self.rtol = rtol
 
     @property
     def per_second(self) -> float | None:
-        return self.limits.max_steps_per_second
+        """The budget's rate: the one set by a block or a call, else the default scaled to the run's
+        tolerance (:func:`default_rate`)."""
+        if self.limits.steps_set or self.limits.max_steps_per_second is None:
+            return self.limits.max_steps_per_second
+        return default_rate(self.rtol, self.limits.max_steps_per_second)
 
     def allowed(self, t: float) -> float:
         """Steps allowed for the run up to simulated time ``t``."""

@@ -313,7 +313,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
     us.append(np.asarray(u_first, float).ravel())
     events: list = []
-    stepper = _Stepper(model, pv, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate"),
+    stepper = _Stepper(model, pv, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
                        lambda err: _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper))
     ev_state = _EventState()
     stop_time = None
