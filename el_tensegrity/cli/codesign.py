@@ -18,7 +18,9 @@ import pathlib
 import sys
 
 from ._checks import check, report, summary_line
-from ._common import add_params_arguments, load_params, write_json_atomic
+from ._common import (add_bounds_arguments, add_params_arguments, check_output_dir, check_output_file, load_params,
+                      number, run_limits, write_json_atomic)
+from .simulate import POWER_TOL_RANGE, RTOL_RANGE
 
 NAME = "codesign"
 HELP = "co-design: robot design + ramp-and-release jump optimised together, verified; writes TOML + JSON"
@@ -35,12 +37,15 @@ def add_arguments(ap) -> None:
     ap.add_argument("--workers", type=int, default=1, help="worker processes for starts and --robust")
     ap.add_argument("--robust", type=int, default=0, metavar="N",
                     help="Monte Carlo over N robots with cable rest lengths ±0.3 cm (report 4.2)")
-    ap.add_argument("--verify-rtol", type=float, default=1e-9, help="rtol of the re-simulation (1e-9)")
+    ap.add_argument("--verify-rtol", type=number(*RTOL_RANGE), default=1e-9, help="rtol of the re-simulation "
+                    f"(1e-9, range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
     ap.add_argument("--no-robustness", action="store_true", help="skip the contact-stiffness table")
-    ap.add_argument("--power-tol", type=float, default=1e-4, help="power-balance tolerance (relative)")
+    ap.add_argument("--power-tol", type=number(*POWER_TOL_RANGE), default=1e-4, help="power-balance tolerance "
+                    f"(relative, range {POWER_TOL_RANGE[0]:g}..{POWER_TOL_RANGE[1]:g})")
     ap.add_argument("--out", default="codesign", metavar="DIR", help="output folder (default codesign)")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write the summary JSON here")
     ap.add_argument("--no-progress", action="store_true", help="no progress on stderr")
+    add_bounds_arguments(ap)
 
 
 def run(args) -> int:
@@ -60,39 +65,43 @@ def run(args) -> int:
             raise ValueError(f"--{k.replace('_', '-')} = {getattr(args, k)} is not allowed: must be >= 1")
     if args.robust < 0:
         raise ValueError(f"--robust = {args.robust} is not allowed: must be >= 0")
+    check_output_dir(args.out, "--out")
+    if args.json:
+        check_output_file(args.json, "--json", (".json",))
     prog = not args.no_progress
     factory = functools.partial(make_evaluator, names, base, fidelity=args.fidelity)
     ev = factory()
     sp = ev.space
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    pool = cf.ProcessPoolExecutor(args.workers) if args.workers > 1 else None
-    try:
-        if args.starts == 1:
-            r = METHODS[args.method](ev, max_iter=args.max_iter, progress=prog)
-            best = r.summary()
-            all_starts = [best]
-        else:
-            all_starts = multistart(factory, table22_starts(sp, args.starts - 1), method=args.method,
-                                    executor=pool, max_iter=args.max_iter)
-            best = all_starts[0]
-        d = [best["design"][n] for n in names]
-        tau = best["tau_peak_Nm"]
-        P = sp.save_toml(d, out / "design.toml")
-        p = sp.to_p(d)
-        with activity(f"re-simulation at rtol {args.verify_rtol:g}", enabled=prog):
-            verified = resimulate(sp.model, p, tau, rtol=args.verify_rtol)
-        robust = None
-        if not args.no_robustness:
-            with activity("contact-stiffness robustness (6 runs)", enabled=prog):
-                robust = contact_robustness(sp.model, p, tau)
-        mc = None
-        if args.robust:
-            with activity(f"Monte Carlo over {args.robust} robots", enabled=prog):
-                mc = rest_length_montecarlo(factory, d, tau, n=args.robust, executor=pool)
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    with run_limits(args):  # the in-process solves and simulations
+        pool = cf.ProcessPoolExecutor(args.workers) if args.workers > 1 else None
+        try:
+            if args.starts == 1:
+                r = METHODS[args.method](ev, max_iter=args.max_iter, progress=prog)
+                best = r.summary()
+                all_starts = [best]
+            else:
+                all_starts = multistart(factory, table22_starts(sp, args.starts - 1), method=args.method,
+                                        executor=pool, max_iter=args.max_iter)
+                best = all_starts[0]
+            d = [best["design"][n] for n in names]
+            tau = best["tau_peak_Nm"]
+            P = sp.save_toml(d, out / "design.toml")
+            p = sp.to_p(d)
+            with activity(f"re-simulation at rtol {args.verify_rtol:g}", enabled=prog):
+                verified = resimulate(sp.model, p, tau, rtol=args.verify_rtol)
+            robust = None
+            if not args.no_robustness:
+                with activity("contact-stiffness robustness (6 runs)", enabled=prog):
+                    robust = contact_robustness(sp.model, p, tau)
+            mc = None
+            if args.robust:
+                with activity(f"Monte Carlo over {args.robust} robots", enabled=prog):
+                    mc = rest_length_montecarlo(factory, d, tau, n=args.robust, executor=pool)
+        finally:
+            if pool is not None:
+                pool.shutdown()
     checks = {
         "optimizer_not_converged": check(0.0 if best["success"] else 1.0, 0.5),
         "constraint_violated": check(sum(not g["ok"] for g in best["constraints"].values()), 0.5),

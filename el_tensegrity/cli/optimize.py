@@ -14,7 +14,7 @@ the prediction); 1 not converged or infeasible (the failing constraint groups ar
 
 from __future__ import annotations
 
-from ._common import add_params_arguments, load_params
+from ._common import add_bounds_arguments, add_params_arguments, check_output_file, load_params, run_limits
 
 NAME = "optimize"
 HELP = "optimise the motor torque profile for the best jump (OCP): summary, --json profile, --plot PNG"
@@ -47,6 +47,7 @@ def add_arguments(ap) -> None:
     ap.add_argument("--no-verify", action="store_true", help="skip the re-simulation of the optimum")
     ap.add_argument("--json", metavar="PATH", help="write the optimal torque profile (replayable JSON)")
     ap.add_argument("--plot", metavar="PNG", help="write the baseline and optimal trajectories as PNG")
+    add_bounds_arguments(ap)
 
 
 def _check(args) -> None:
@@ -54,10 +55,10 @@ def _check(args) -> None:
                           ("--workers", args.workers, 1)):
         if val < lo:
             raise ValueError(f"{name} = {val} is not allowed: must be an integer >= {lo}")
-    if args.json and not str(args.json).endswith(".json"):
-        raise ValueError(f"--json = {args.json!r} is not allowed: the file name must end in .json")
-    if args.plot and not str(args.plot).lower().endswith(".png"):
-        raise ValueError(f"--plot = {args.plot!r} is not allowed: the file name must end in .png")
+    if args.json:
+        check_output_file(args.json, "--json", (".json",))
+    if args.plot:
+        check_output_file(args.plot, "--plot", (".png",))
 
 
 def run(args) -> int:
@@ -75,10 +76,12 @@ def run(args) -> int:
 
         executor = _default_executor(args.workers)
     try:
-        res = best_jump(model, params, phase=args.phase, actuator=args.actuator, motor=args.motor,
-                        objective=args.objective, knots=args.knots, symmetric=not args.independent,
-                        transcription=args.transcription, solver=args.solver, starts=args.starts, seed=args.seed, executor=executor,
-                        max_iter=args.max_iter, verify=not args.no_verify, progress=True)
+        with run_limits(args):  # the simulations and IPOPT solves of every in-process start
+            res = best_jump(model, params, phase=args.phase, actuator=args.actuator, motor=args.motor,
+                            objective=args.objective, knots=args.knots, symmetric=not args.independent,
+                            transcription=args.transcription, solver=args.solver, starts=args.starts,
+                            seed=args.seed, executor=executor, max_iter=args.max_iter, verify=not args.no_verify,
+                            progress=True)
     finally:
         if executor is not None:
             executor.shutdown(wait=True, cancel_futures=True)

@@ -1,7 +1,8 @@
 """``el-tensegrity simulate``: run a scenario (settle, standard jump, release jump), print, JSON, PNG.
 
 Exit code 1 when the run's power balance ``max |E(t) − E(0) + D(t) − W(t)|`` relative to its energy scale
-exceeds ``--power-tol`` (the JSON's ``checks`` records value, tolerance and verdict).
+exceeds ``--power-tol`` (the JSON's ``checks`` records value, tolerance and verdict), when the integration
+fails, the rest state is not reached, or the run reaches a bound (``--max-wall``, ``--max-steps-per-second``).
 """
 
 from __future__ import annotations
@@ -9,11 +10,17 @@ from __future__ import annotations
 import time
 
 from ._checks import check, report, summary_line
-from ._common import add_params_arguments, load_params, write_json_atomic
+from ._common import (PLOT_SUFFIXES, PhysicsError, add_bounds_arguments, add_params_arguments, check_output,
+                      describe_params, load_params, number, params_source, run_limits, write_json_atomic)
 
 #: Default power-balance tolerance (relative to the energy scale) = :func:`~el_tensegrity.sim.simulate`'s;
 #: the standard jump at rtol 1e-6 stays at ~4e-7.
 POWER_TOL = 1e-4
+#: Allowed IDAS relative tolerances: below 1e-12 round-off dominates the error estimate; above 1e-3 the
+#: stiff contact phases are not resolved (rtol 0.9 gave an apex 22 % low and a 35 % power-balance error).
+RTOL_RANGE = (1e-12, 1e-3)
+#: Allowed power-balance tolerances (relative to the energy scale): above 10 % the check checks nothing.
+POWER_TOL_RANGE = (1e-12, 1e-1)
 
 NAME = "simulate"
 HELP = "simulate a scenario (settle, standard-jump, release-jump): summary, --json figures, --plot PNG"
@@ -33,13 +40,18 @@ def add_arguments(ap) -> None:
                     help="tolerance preset (default: 'default' for the jumps — rtol 1e-5, atol 1e-7 m / 1e-5 m/s / "
                          "1e-5 J, the apex within 1e-4 of the tight reference —, 'legacy' for settle — rtol 1e-6, "
                          "atol 1e-9: its power balance needs it —; reference: rtol 1e-9)")
-    ap.add_argument("--rtol", type=float, default=None, help="IDAS relative tolerance overriding the preset's")
-    ap.add_argument("--power-tol", type=float, default=POWER_TOL, help="relative power-balance residual "
-                    f"allowed (default {POWER_TOL:g}); above it the exit code is 1")
-    ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON")
-    ap.add_argument("--plot", metavar="PNG", help="write COM height (events marked) and joint angles as PNG")
+    ap.add_argument("--rtol", type=number(*RTOL_RANGE), default=None, help="IDAS relative tolerance overriding the "
+                    f"preset's (range {RTOL_RANGE[0]:g}..{RTOL_RANGE[1]:g})")
+    ap.add_argument("--power-tol", type=number(*POWER_TOL_RANGE), default=POWER_TOL, help="relative power-balance "
+                    f"residual allowed (default {POWER_TOL:g}, range {POWER_TOL_RANGE[0]:g}..{POWER_TOL_RANGE[1]:g}); "
+                    "above it the exit code is 1")
+    ap.add_argument("--json", metavar="PATH", help="write the scenario figures as JSON (a failed run writes its "
+                    "failure record there)")
+    ap.add_argument("--plot", metavar="PNG", help="write COM height (events marked) and joint angles as a figure "
+                    "(format by suffix: " + ", ".join(PLOT_SUFFIXES) + ")")
     ap.add_argument("--interpreted", action="store_true", help="use the interpreted CasADi functions instead "
                     "of the compiled (cached) library")
+    add_bounds_arguments(ap)
 
 
 def plot_result(res, metrics, path) -> None:
@@ -55,31 +67,42 @@ def run(args) -> int:
     from ..sim import IntegratorOptions
     from ..topology import icosahedron
 
-    if args.rtol is not None and not (0 < args.rtol < 1):
-        raise ValueError(f"--rtol = {args.rtol} is not allowed: must be in (0, 1)")
-    if not args.power_tol > 0:
-        raise ValueError(f"--power-tol = {args.power_tol} is not allowed: must be > 0")
+    from ..sim.integrators import model_functions_for
+
     if getattr(args, "torque_profile", None):
         return _run_profile(args)
     params = load_params(args)
     torque = params.motor_torque_Nm if args.torque is None else args.torque
     check_torque(torque, params.motor_torque_limit_Nm, "--torque")
+    if args.json:
+        check_output(args.json, "--json")
+    if args.plot:
+        check_output(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     t0 = time.perf_counter()
     model = build_model(icosahedron(), args.fidelity, ground=True)
     pv = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
+    model_functions_for(model, mode, progress=True)  # a first compile is not part of the run's wall limit
     fn = SCENARIOS[args.scenario]
     accuracy = args.accuracy or ("legacy" if args.scenario == "settle" else "default")  # the scenario's own
     kw = {"mode": mode, "accuracy": accuracy, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}
     if args.scenario != "settle":
         kw["torque"] = torque
-    res, m = fn(model, pv, **kw)
+    try:
+        with run_limits(args):
+            res, m = fn(model, pv, **kw)
+    except RuntimeError as exc:
+        if str(exc).startswith("rest_state: not at rest"):
+            raise PhysicsError(str(exc), "not at rest") from exc
+        raise
     m["wall_time_s"] = time.perf_counter() - t0
     rtol = IntegratorOptions(accuracy=accuracy, rtol=args.rtol).tolerances[0]
     m.update({"fidelity": args.fidelity, "mode": mode, "accuracy": accuracy, "rtol": rtol,
+              "params_source": params_source(args),
               "checks": {"power_balance_relative": check(m["power_balance_relative"], args.power_tol)}})
     print(f"el-tensegrity simulate: {args.scenario} ({args.fidelity}, {mode}, accuracy {accuracy}, "
           f"rtol {rtol:g})")
+    print(f"  {describe_params(args)}")
     print(f"  rest COM height {m['rest_com_height_m'] * 100:.2f} cm")
     if args.scenario == "settle":
         print(f"  final kinetic energy {m['final_kinetic_energy_J']:.3g} J, contact nodes "
@@ -121,21 +144,26 @@ def _run_profile(args) -> int:
 
     prof = load_profile(args.torque_profile)
     params = Params.from_dict(prof.params) if (prof.params and not args.params) else load_params(args)
+    if args.json:
+        check_output(args.json, "--json")
+    if args.plot:
+        check_output(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     model = build_model(icosahedron(), prof.model.get("fidelity", args.fidelity), ground=True)
     prof.check_motors(model.nu)
     pv = model.parameters(params)
     face = tuple(prof.start.get("face") or (0, 2, 5))
     x0 = np.asarray(prof.start.get("x0") or [], float)
-    x_rest = rest_state(model, pv, face, 0.0)
-    if x0.size != model.nx:
-        hold = float(prof.start.get("torque_Nm") or 0.0) if prof.start["state"] == "compressed" else 0.0
-        x0 = rest_state(model, pv, face, hold) if hold else x_rest
-    t0 = time.perf_counter()
-    t_end = float(prof.t_s[-1]) + 1.0
     mode = "interpreted" if args.interpreted else "compiled"
     accuracy = args.accuracy or "default"
-    res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
-                   power_tol=args.power_tol, progress=True)
+    t0 = time.perf_counter()
+    with run_limits(args):
+        x_rest = rest_state(model, pv, face, 0.0)
+        if x0.size != model.nx:
+            hold = float(prof.start.get("torque_Nm") or 0.0) if prof.start["state"] == "compressed" else 0.0
+            x0 = rest_state(model, pv, face, hold) if hold else x_rest
+        t_end = float(prof.t_s[-1]) + 1.0
+        res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
+                       power_tol=args.power_tol, progress=True)
     t_rel = prof.t_release_s if prof.t_release_s is not None else 0.0
     rest_z = prof.start.get("rest_com_height_m")  # the producer's rest state (form found), else the settled one
     rest_z = float(model["com"](x_rest[:model.nq], x_rest[model.nq:], pv)[0][2]) if rest_z is None else float(rest_z)

@@ -45,6 +45,7 @@ import numpy as np
 from ..control.actuation import PiecewiseLinear, piecewise_constant
 from ..model import DISSIPATION_TERMS, ENERGY_TERMS
 from .events import EVENT_KINDS, event_signals
+from . import limits as _limits
 from .integrators import IntegratorOptions, interval_integrator, model_functions_for
 from .observables import LazyExtras, evaluate_mapped, observables
 
@@ -149,7 +150,16 @@ class _Stepper:
     (uniform τ-grids of ``n`` outputs) and counts the steps: of the trajectory (``n_steps``) and of the
     re-integrations that locate events or a failure (``n_steps_refine``)."""
 
-    def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None):
+    def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None,
+                 budget: _limits.StepBudget | None = None, restate=None):
+        # the run bounds (sim.limits): the step budget caps SUNDIALS's steps per output interval (one value
+        # per run); whether its cap or the caller's max_num_steps binds decides what "too much work" means.
+        # ``restate(err)`` restates a bound's error at the run's last stored output.
+        self.budget = budget or _limits.StepBudget()
+        self.restate = restate or (lambda err: err)
+        cap = self.budget.max_num_steps()
+        self.budget_binds = cap < opts.max_num_steps
+        opts = replace(opts, max_num_steps=min(cap, opts.max_num_steps))
         self.model, self.pv, self.opts, self.max_step = model, pv, opts, max_step
         self.nx = model.nx
         self.n_steps = 0
@@ -159,12 +169,27 @@ class _Stepper:
         """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``."""
         opts = self.opts if self.max_step is None else replace(self.opts, max_step=self.max_step / T)
         I = interval_integrator(self.model, _uniform(n), opts)
-        X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
+        try:
+            with _limits.interruptible():  # the wall-clock alarm may end this call
+                X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
+        except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
+            if _limits.interrupted_by_deadline(exc):
+                raise self.restate(_limits.wall_error("simulate", _limits.current_limits())) from None
+            raise
         if refine:
             self.n_steps_refine += I.n_steps
         else:
             self.n_steps += I.n_steps
+        self.budget.note(I.n_steps)
         return np.hstack([X, E])
+
+    def check_bounds(self, t: float) -> None:
+        """Between integrator calls: the step budget up to ``t`` and the wall clock."""
+        try:
+            self.budget.check(t)
+            _limits.check_wall("simulate")
+        except _limits.RunLimitExceeded as err:
+            raise self.restate(err) from None
 
 
 # ------------------------------------------------------------------------------------------------ simulate
@@ -186,6 +211,7 @@ def _normalise_actuation(actuation, nu, t0, tf):
     return PiecewiseLinear([t0], arr[None, :]), None
 
 
+@_limits.bounded
 def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str = "compiled",
              accuracy: str = "default", rtol: float | None = None, atol=None, dt_out: float = 1e-3, stop_at: str | None = None,
              stop_delay: float = 0.0, max_chunk: float = 1.0, control_dt: float = 1e-3,
@@ -286,11 +312,12 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     ts, xs, us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
     u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
     us.append(np.asarray(u_first, float).ravel())
-    stepper = _Stepper(model, pv, opts, max_step)
     events: list = []
+    stepper = _Stepper(model, pv, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
+                       lambda err: _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper))
     ev_state = _EventState()
     stop_time = None
-    for a, b in zip(bounds[:-1], bounds[1:]):
+    for a, b in stepper.budget.windows(bounds, split=controller is None):
         T = b - a
         n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
         xa = xs[-1]
@@ -326,6 +353,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
             print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
         if stop_time is not None and ts[-1] >= stop_time:
             break
+        if b < tf:  # the run's bounds, between integrator calls
+            stepper.check_bounds(b)
     t_arr = np.array(ts)
     X_arr = np.array(xs)
     U_arr = np.array(us)
@@ -349,26 +378,45 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     return res
 
 
+def _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper):
+    """A bound's error restated at the run's last stored output ``ts[-1]``: its time, state and the result
+    up to there (assembled on first access of ``err.partial``)."""
+    t_last, nx = float(ts[-1]), stepper.nx
+    if isinstance(err, _limits.WallClockExceeded):
+        err = _limits.wall_error("simulate", _limits.current_limits(), t_reached=t_last)
+    err.x_last, err.t_last, err.t_reached, err.t_fail = xs[-1][:nx], t_last, t_last, t_last
+    err._x_aug = xs[-1]
+    ts, xs, us, events = list(ts), list(xs), list(us), list(events)
+    err.partial = lambda: _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, None, None, t_last, 1.0)
+    return err
+
+
 def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
     """Integrate one chunk; on failure find the last good output by bisection and raise."""
     try:
         Xc = stepper.run(xa, ua, ub, T, n_out)
         ok = np.all(np.isfinite(Xc))
         reason = "the state became non-finite"
+    except _limits.RunLimitExceeded:
+        raise
     except RuntimeError as exc:
         ok, Xc = False, None
         reason = str(exc).strip().splitlines()[-1][:300]
+        if "IDA_TOO_MUCH_WORK" in str(exc) and stepper.budget_binds:
+            # one output interval needed more steps than the budget's cap: no bisection (it would repeat
+            # the work); the run ends where this call started
+            raise stepper.restate(stepper.budget.cap_error(a)) from None
     if ok:
         return Xc
     # bisection for the longest good prefix (resolution: one output interval)
     lo, hi = 0, n_out  # lo outputs known good, hi fails
     x_last, t_last = xa, a
-    while hi - lo > 1:
+    while hi - lo > 1 and not _limits.deadline_passed() and not stepper.budget.over(a + T):
         mid = (lo + hi) // 2
         try:
             xm = stepper.run(xa, ua, ua + (ub - ua) * mid / n_out, T * mid / n_out, 1, refine=True)[-1]
             good = np.all(np.isfinite(xm))
-        except RuntimeError:
+        except RuntimeError:  # a failed prefix (or the wall clock, which also ends the loop)
             good = False
         if good:
             lo, x_last, t_last = mid, xm, a + T * mid / n_out
