@@ -64,18 +64,18 @@ def _cgrad(f, z):
 
 
 class NumpyRobot:
-    """``NumpyRobot(model, pvec)``: ``acceleration(q, v, u)`` and ``rhs(t, x, u)`` in plain NumPy.
+    """``NumpyRobot(model, p)``: ``acceleration(q, v, u)`` and ``rhs(t, x, u)`` in plain NumPy.
 
     ``model`` provides only the topology, the node count and the member-pair list (no CasADi is called).
     """
 
-    def __init__(self, model, pvec):
+    def __init__(self, model, p):
         if model.fidelity != "jointed" or model.topology.n_bars:
             raise ValueError("NumpyRobot implements the jointed fidelity with legs only")
         self.t = model.topology
         self.n_end, self.n_nodes, self.nq = model.n_end, model.n_nodes, model.nq
         self.ground, self.member_pairs = model.ground, list(model.member_pairs)
-        self.P = model.layout.unpack(pvec)
+        self.P = model.layout.unpack(p)
         P, t = self.P, self.t
         self.partner = [t.partner(k) for k in range(t.n_legs)]
         # node-level mass blocks per leg (order: end i, joint, end j) exactly as the model's rods + points

@@ -24,7 +24,7 @@ def leg_style(k: int) -> dict:
     return {"color": c, "ls": ls, "lw": lw}
 
 
-def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | None = None, ground: bool = False):
+def plot_structure(model, q, p, ax=None, labels: bool = True, title: str | None = None, ground: bool = False):
     """3-D view: half-bars (or legs), joints, cables (taut solid blue, slack dashed grey), node labels.
 
     Labels are the report's 1-based node numbers; joints are labelled ``j1`` … by leg.
@@ -37,8 +37,8 @@ def plot_structure(model, q, pvec, ax=None, labels: bool = True, title: str | No
     q = np.asarray(q, float).ravel()
     X = q.reshape(-1, 3)
     t = model.topology
-    J = model["joint_positions"](q, pvec).full() if t.n_legs else np.zeros((0, 3))
-    lengths, _, taut = (a.full().ravel() for a in model["cables"](q, np.zeros_like(q), pvec))
+    J = model["joint_positions"](q, p).full() if t.n_legs else np.zeros((0, 3))
+    lengths, _, taut = (a.full().ravel() for a in model["cables"](q, np.zeros_like(q), p))
     for k, (i, j) in enumerate(t.cables):
         style = dict(color="tab:blue", lw=1.0) if taut[k] > 0.5 else dict(color="0.6", lw=0.8, ls="--")
         ax.plot(*np.c_[X[i], X[j]], **style)

@@ -14,10 +14,10 @@ def main(duration: float = 0.05, mode: str = "interpreted") -> dict:
     params = et.preset("optimal")                        # report table 2.2, validated SI values
     ff = formfind(params, bc="contact")                  # equilibria on face {1, 3, 6}, on the contact ground
     model = et.build_model(fidelity="jointed", ground=True)
-    pv = model.parameters(params)
+    p = model.parameters(params)
     q0 = ff.compressed.q                                 # the certified compressed shape (50 N·m held)
     x0 = np.r_[q0, np.zeros(model.nq)]
-    res = simulate(model, pv, x0, None, (0.0, duration), mode=mode)   # release: motors off at t = 0
+    res = simulate(model, p, x0, None, (0.0, duration), mode=mode)   # release: motors off at t = 0
     out = {
         "status": ff.status,
         "h_estimate_m": ff.h_estimate_m,

@@ -44,10 +44,10 @@ def _rest_pose(model, params, how: str):
     from ..codegen.mjcf import DROPPED
     from ..statics.formfind import solve_equilibrium
 
-    pv = model.parameters(params)
-    r = float(model.layout.unpack(pv)["bar_radius"][0])
+    p = model.parameters(params)
+    r = float(model.layout.unpack(p)["bar_radius"][0])
     if how == "reference":
-        q = model.reference_configuration(pv, face=model.topology.rest_face)
+        q = model.reference_configuration(p, face=model.topology.rest_face)
     else:
         zero = {k: np.zeros(model.topology.n_legs) for k in DROPPED}
         eq = solve_equilibrium(params, bc="contact" if model.ground else "support", overrides=zero, model=model)

@@ -47,8 +47,8 @@ def summary(params, fidelity: str = "jointed", duration: float = 1.0, energy_tol
 
     topo = icosahedron()
     model = build_model(topo, fidelity)
-    pv = model.parameters(params)
-    check = energy_check(model, pv, duration=duration)
+    p = model.parameters(params)
+    check = energy_check(model, p, duration=duration)
     out = {
         "fidelity": fidelity,
         "topology": topo.summary(),

@@ -80,7 +80,7 @@ def run(args) -> int:
         check_output(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     t0 = time.perf_counter()
     model = build_model(icosahedron(), args.fidelity, ground=True)
-    pv = model.parameters(params)
+    p = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
     model_functions_for(model, mode, progress=True)  # a first compile is not part of the run's wall limit
     fn = SCENARIOS[args.scenario]
@@ -90,7 +90,7 @@ def run(args) -> int:
         kw["torque"] = torque
     try:
         with run_limits(args):
-            res, m = fn(model, pv, **kw)
+            res, m = fn(model, p, **kw)
     except RuntimeError as exc:
         if str(exc).startswith("rest_state: not at rest"):
             raise PhysicsError(str(exc), "not at rest") from exc
@@ -150,24 +150,24 @@ def _run_profile(args) -> int:
         check_output(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     model = build_model(icosahedron(), prof.model.get("fidelity", args.fidelity), ground=True)
     prof.check_motors(model.nu)
-    pv = model.parameters(params)
+    p = model.parameters(params)
     face = tuple(prof.start.get("face") or (0, 2, 5))
     x0 = np.asarray(prof.start.get("x0") or [], float)
     mode = "interpreted" if args.interpreted else "compiled"
     accuracy = args.accuracy or "default"
     t0 = time.perf_counter()
     with run_limits(args):
-        x_rest = rest_state(model, pv, face, 0.0)
+        x_rest = rest_state(model, p, face, 0.0)
         if x0.size != model.nx:
             hold = float(prof.start.get("torque_Nm") or 0.0) if prof.start["state"] == "compressed" else 0.0
-            x0 = rest_state(model, pv, face, hold) if hold else x_rest
+            x0 = rest_state(model, p, face, hold) if hold else x_rest
         t_end = float(prof.t_s[-1]) + 1.0
-        res = simulate(model, pv, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
+        res = simulate(model, p, x0, prof.table(), (0.0, t_end), mode=mode, accuracy=accuracy, rtol=args.rtol,
                        power_tol=args.power_tol, progress=True)
     t_rel = prof.t_release_s if prof.t_release_s is not None else 0.0
     rest_z = prof.start.get("rest_com_height_m")  # the producer's rest state (form found), else the settled one
-    rest_z = float(model["com"](x_rest[:model.nq], x_rest[model.nq:], pv)[0][2]) if rest_z is None else float(rest_z)
-    m = jump_metrics(model, pv, res, rest_z, t_rel, x_rest=x_rest)
+    rest_z = float(model["com"](x_rest[:model.nq], x_rest[model.nq:], p)[0][2]) if rest_z is None else float(rest_z)
+    m = jump_metrics(model, p, res, rest_z, t_rel, x_rest=x_rest)
     m.update({"scenario": "torque-profile", "torque_profile": str(args.torque_profile), "fidelity": args.fidelity,
               "mode": mode, "accuracy": accuracy, "rtol": args.rtol, "wall_time_s": time.perf_counter() - t0,
               "profile_metrics": prof.metrics,

@@ -379,12 +379,12 @@ def _model_info(model) -> dict:
             "key_sha256": hashlib.sha256(json.dumps(mkey, sort_keys=True, default=str).encode()).hexdigest()}
 
 
-def _parameter_entries(model, pv) -> list[dict]:
+def _parameter_entries(model, p) -> list[dict]:
     out, k = [], 0
     for name, n, unit in model.layout.entries:
         for j, el in enumerate(model.layout._element_names(name, n)):
             out.append({"index": k, "name": el, "entry": name, "element": j, "unit": unit,
-                        "kind": model.layout.tag(name), "value": float(pv[k])})
+                        "kind": model.layout.tag(name), "value": float(p[k])})
             k += 1
     return out
 
@@ -408,7 +408,7 @@ def _c_export(model, tmp: Path, params, source: str, names, der, jacobians, cach
     library = _copy_library(src_dir, build_manifest, tmp)
     if (tmp / ".build").exists():
         shutil.rmtree(tmp / ".build")
-    pv = model.parameters(params)
+    p = model.parameters(params)
     imp = ca.Importer(str(tmp / LIBRARY), "dll")
     functions = {}
     for sym, base, kind in _library_functions(spec.names, spec.der):
@@ -420,10 +420,10 @@ def _c_export(model, tmp: Path, params, source: str, names, der, jacobians, cach
     save_functions({n: model.functions[n] for n in spec.names}, tmp / "casadi")
     save_toml(params, tmp / "params.toml")
     layouts = _layouts(model)
-    write_text_atomic(tmp / "p.txt", _vector_text(pv, [f"{e['name']} ({e['unit']})" for e in
-                                                       _parameter_entries(model, pv)], "parameter vector p"))
+    write_text_atomic(tmp / "p.txt", _vector_text(p, [f"{e['name']} ({e['unit']})" for e in
+                                                       _parameter_entries(model, p)], "parameter vector p"))
     face = getattr(model.topology, "rest_face", None)
-    q0 = model.reference_configuration(pv, face=face)  # on the rest face at z = 0 (free space: same shape)
+    q0 = model.reference_configuration(p, face=face)  # on the rest face at z = 0 (free space: same shape)
     x0_text = f"the reference configuration on face {tuple(face) if face else None}, v = 0"
     write_text_atomic(tmp / "x0.txt", _vector_text(np.r_[q0, np.zeros(model.nq)], layouts["x"],
                                                    f"state x0 = [q; v]: {x0_text}"))
@@ -441,7 +441,7 @@ def _c_export(model, tmp: Path, params, source: str, names, der, jacobians, cach
                   "n_legs": model.topology.n_legs, "n_cables": model.topology.n_cables},
         "layouts": layouts,
         "parameters": {"source": source, "file": "params.toml", "vector_file": "p.txt",
-                       "entries": _parameter_entries(model, pv)},
+                       "entries": _parameter_entries(model, p)},
         "motors": _motor_entries(model),
         "state": {"x": "[q; v]", "q": "node coordinates (m): every node's x, y, z in the order of "
                   "layouts.nodes (end nodes, then joints)", "v": "dq/dt (m/s)", "file": "x0.txt",

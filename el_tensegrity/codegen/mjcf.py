@@ -367,15 +367,15 @@ def export_mjcf(model, directory, params, source: str, *, q=None, contact_radius
     from .export import EXPORT_FORMAT, EXPORT_FORMAT_VERSION, MANIFEST, _model_info, _parameter_entries
 
     _check_model(model)
-    pv = model.parameters(params)
+    p = model.parameters(params)
     face = getattr(model.topology, "rest_face", None)
     if q is None:
-        q = model.reference_configuration(pv, face=face) if face is not None else model.reference_configuration(pv)
+        q = model.reference_configuration(p, face=face) if face is not None else model.reference_configuration(p)
         q_source = f"reference configuration on face {face}" if face is not None else "reference configuration"
     else:
         q_source = rest_source or "given"
     q = _nodes(model, q).ravel()
-    xml, mapping = mjcf_model(model, pv, q, contact_radius=contact_radius, timestep=timestep,
+    xml, mapping = mjcf_model(model, p, q, contact_radius=contact_radius, timestep=timestep,
                               integrator=integrator, torque_limit=params.motor_torque_limit_Nm,
                               axial_inertia_scale=axial_inertia_scale)
     write_text_atomic(directory / MJCF_FILE, xml)
@@ -385,10 +385,10 @@ def export_mjcf(model, directory, params, source: str, *, q=None, contact_radius
         "package_version": __version__, "casadi_version": ca.__version__,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "file": MJCF_FILE, "model": _model_info(model),
-        "parameters": {"source": source, "file": "params.toml", "entries": _parameter_entries(model, pv),
+        "parameters": {"source": source, "file": "params.toml", "entries": _parameter_entries(model, p),
                        "not_represented": list(DROPPED)},
         "rest_pose": {"source": q_source, "q": q.tolist(), "node_names": list(model.node_names)},
-        "contact_radius_m": float(model.layout.unpack(pv)["bar_radius"][0] if contact_radius is None
+        "contact_radius_m": float(model.layout.unpack(p)["bar_radius"][0] if contact_radius is None
                                   else contact_radius),
         "mapping": mapping,
         "qpos": "per leg: free joint of leg<k>a (position of its end node i, quaternion w x y z), then hinge "

@@ -72,17 +72,17 @@ def probe_point(model, seed: int = 20240531) -> dict:
     try:
         from ..params import preset
 
-        pv = np.asarray(model.parameters(preset("optimal")), float)
+        p = np.asarray(model.parameters(preset("optimal")), float)
     except Exception:  # a topology the preset cannot fill: any positive vector still probes the code
-        pv = rng.uniform(0.5, 1.5, model.layout.size)
+        p = rng.uniform(0.5, 1.5, model.layout.size)
     try:
-        q = np.asarray(model.reference_configuration(pv), float)
+        q = np.asarray(model.reference_configuration(p), float)
     except Exception:
         q = rng.normal(scale=0.1, size=model.nq)
     q = q + rng.normal(scale=1e-3, size=q.size)
     v = rng.normal(scale=0.2, size=model.nq)
     u = rng.normal(scale=1.0, size=model.nu)
-    return {"q": q, "v": v, "u": u, "p": pv, "x": np.r_[q, v]}
+    return {"q": q, "v": v, "u": u, "p": p, "x": np.r_[q, v]}
 
 
 def _inputs(fn: ca.Function, point: dict, seed: int = 7) -> list[np.ndarray]:

@@ -60,23 +60,23 @@ def check_torque(torque, limit: float = math.inf, name: str = "torque") -> float
 def _checked_pvec(model, params, torque):
     """``(p, torque)``: the parameter vector and the jump torque — ``p``'s ``motor_torque`` when ``torque``
     is None — checked against ``p``'s ``motor_torque_limit``; ``p``'s gravity must be > 0."""
-    pv = _pvec(model, params)
-    vals = model.layout.unpack(pv)
+    p = _pvec(model, params)
+    vals = model.layout.unpack(p)
     g = float(vals["gravity"][0])
     if not g > 0:  # checked before any simulation: the rest on the ground and the jump figures need weight
         raise ValueError(f"gravity_m_s2 = {g!r} is not allowed for a rest state or a jump: must be > 0 (m/s^2)")
     if torque is None:
         torque = float(vals["motor_torque"][0])
-    return pv, check_torque(torque, float(vals["motor_torque_limit"][0]))
+    return p, check_torque(torque, float(vals["motor_torque_limit"][0]))
 
 
 def _pvec(model, params):
     return np.asarray(params, float).ravel() if isinstance(params, np.ndarray) else model.parameters(params)
 
 
-def _boosted(model, pv, boost):
-    """``pv`` with the structure's damping (cables, joints, roll; not the contact laws) times ``boost``."""
-    return model.with_damping_scaled(pv, boost, STRUCTURAL_DAMPING)
+def _boosted(model, p, boost):
+    """``p`` with the structure's damping (cables, joints, roll; not the contact laws) times ``boost``."""
+    return model.with_damping_scaled(p, boost, STRUCTURAL_DAMPING)
 
 
 def _pair(model, face):
@@ -119,9 +119,9 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method:
         raise ValueError(f"method = {method!r} is not allowed: choose one of {REST_METHODS}")
     if not model.ground:
         raise ValueError("rest_state needs a model with ground contact: build_model(..., ground=True)")
-    pv, torque = _checked_pvec(model, params, torque)
+    p, torque = _checked_pvec(model, params, torque)
     opts = (drop_height, damping_boost, duration, mode) if method == "settle" else ()
-    key = (hashlib.sha1(pv.tobytes()).hexdigest(), tuple(face), float(torque), method, opts)
+    key = (hashlib.sha1(p.tobytes()).hexdigest(), tuple(face), float(torque), method, opts)
     per_model = _REST_CACHE.setdefault(model, {})
     if key in per_model:
         return per_model[key].copy()
@@ -129,11 +129,11 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method:
     if torque:
         U[list(_pair(model, face))] = torque
     if method == "settle":
-        x = _settled(model, pv, face, U, drop_height, damping_boost, duration, mode, progress)
+        x = _settled(model, p, face, U, drop_height, damping_boost, duration, mode, progress)
     else:
-        x = _form_found(model, pv, face, U, force_tol)
-    a = model.functions["ode"](x, U, pv).full().ravel()[model.nq:]
-    fres = np.max(np.abs(model.functions["mass_matrix"](pv).full() @ a))
+        x = _form_found(model, p, face, U, force_tol)
+    a = model.functions["ode"](x, U, p).full().ravel()[model.nq:]
+    fres = np.max(np.abs(model.functions["mass_matrix"](p).full() @ a))
     if fres > force_tol:
         how = (f"after {duration} s of settling" if method == "settle"
                else "at the form-finding equilibrium (bc='contact')")
@@ -144,16 +144,16 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method:
     return x
 
 
-def _settled(model, pv, face, U, drop_height, damping_boost, duration, mode, progress) -> np.ndarray:
+def _settled(model, p, face, U, drop_height, damping_boost, duration, mode, progress) -> np.ndarray:
     """The settle: drop from ``drop_height`` with boosted structural damping, torque ramped in over 0.5 s."""
-    pvb = _boosted(model, pv, damping_boost)
+    pvb = _boosted(model, p, damping_boost)
     q0 = model.reference_configuration(pvb, face=face, height=drop_height)
     act = PiecewiseLinear([0.0, min(0.5, duration / 2), duration], np.vstack([np.zeros_like(U), U, U]))
     # the former tolerances (legacy): like the physical drop, this run's energy scale is small (~2 J)
     res = simulate(model, pvb, np.r_[q0, np.zeros(model.nq)], act, (0.0, duration), mode=mode,
                    accuracy="legacy", detect_events=False, progress=progress)
     x = res.x[-1].copy()  # velocities kept: regularised friction "sticks" by a tiny creep velocity
-    q, v = model.project(x[:model.nq], x[model.nq:], pv)
+    q, v = model.project(x[:model.nq], x[model.nq:], p)
     return np.r_[q, v]
 
 
@@ -161,12 +161,12 @@ def _settled(model, pv, face, U, drop_height, damping_boost, duration, mode, pro
 _TWINS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _form_found(model, pv, face, U, force_tol) -> np.ndarray:
+def _form_found(model, p, face, U, force_tol) -> np.ndarray:
     """The static equilibrium on the penalty ground with the per-leg torques ``U`` (see :func:`rest_state`)."""
     from ..model import build_model
     from ..statics import get_solver
 
-    limit = float(model.layout.unpack(pv)["motor_torque_limit"][0])
+    limit = float(model.layout.unpack(p)["motor_torque_limit"][0])
     solve_on = model
     if model.member_contact:
         solve_on = _TWINS.get(model)
@@ -174,15 +174,15 @@ def _form_found(model, pv, face, U, force_tol) -> np.ndarray:
             solve_on = _TWINS[model] = build_model(model.topology, model.fidelity, cable_law=model.cable_law,
                                                    ground=True, member_contact=False)
     S = get_solver(model=solve_on, bc="contact", face=tuple(face))
-    pt = S.find(pv, None)
+    pt = S.find(p, None)
     if np.any(U != 0):
-        pt = S.find(pv, U, q0=pt.q if pt.finite else None, torque_limit=limit)
+        pt = S.find(p, U, q0=pt.q if pt.finite else None, torque_limit=limit)
     q = pt.q
     if model.member_contact and pt.finite:
-        d = model.functions["member_contact"](q, np.zeros(model.nq), pv)[0].full().ravel()
-        if np.any(d < 2 * float(model.layout.unpack(pv)["bar_radius"][0])):
+        d = model.functions["member_contact"](q, np.zeros(model.nq), p)[0].full().ravel()
+        if np.any(d < 2 * float(model.layout.unpack(p)["bar_radius"][0])):
             # a member pair touches at the equilibrium: the full model's problem differs there
-            pt = get_solver(model=model, bc="contact", face=tuple(face)).find(pv, U, q0=q, torque_limit=limit)
+            pt = get_solver(model=model, bc="contact", face=tuple(face)).find(p, U, q0=q, torque_limit=limit)
             q = pt.q
     if not (pt.finite and pt.solver_ok):
         raise RestStateError(f"rest_state: the form finding on face {tuple(face)} failed ({pt.attempts}); try "
@@ -213,7 +213,7 @@ def jump_actuation(model, face=DEFAULT_FACE, torque: float | None = None, ramp: 
     return PiecewiseLinear(times, U), t_rel
 
 
-def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float | None, t_release: float, *,
+def jump_metrics(model, p, res: SimulationResult, rest_com_z: float | None, t_release: float, *,
                  x_rest=None, min_flight: float = MIN_FLIGHT_S, static_estimate: dict | None = None) -> dict:
     """Scenario figures from a jump result (heights in m, times in s, energies in J): the one-flight
     metrics of :func:`el_tensegrity.scenarios.metrics.jump_metrics` plus the run's power balance and cost.
@@ -223,13 +223,13 @@ def jump_metrics(model, pv, res: SimulationResult, rest_com_z: float | None, t_r
     ``rest_com_z``)."""
     nq = model.nq
     x_ref = res.x[0] if x_rest is None else np.asarray(x_rest, float)
-    com, _, mass = model["com"](x_ref[:nq], x_ref[nq:], pv)
+    com, _, mass = model["com"](x_ref[:nq], x_ref[nq:], p)
     rest_energy = None
     if x_rest is not None:
-        e = model["energy"](x_ref[:nq], x_ref[nq:], pv)
+        e = model["energy"](x_ref[:nq], x_ref[nq:], p)
         rest_energy = {k: float(v) for k, v in zip(list(ENERGY_TERMS) + ["total"], e)}
         rest_com_z = float(com[2])
-    g = float(model.layout.unpack(pv)["gravity"][0])
+    g = float(model.layout.unpack(p)["gravity"][0])
     m = flight_metrics(res, gravity=g, mass_kg=float(mass), t_release=t_release, rest_com_height=rest_com_z,
                        rest_energy=rest_energy, min_flight=min_flight, static_estimate=static_estimate)
     m.update({
@@ -248,13 +248,13 @@ def standard_jump(model, params, torque: float | None = None, face=DEFAULT_FACE,
     ``motor_torque``; ``x0`` defaults to :func:`rest_state` (by ``rest``: ``"formfind"`` or ``"settle"``);
     ``accuracy`` / ``rtol`` / ``atol`` and ``kw`` go to :func:`~el_tensegrity.sim.simulate`."""
     t_wall = time.perf_counter()
-    pv, torque = _checked_pvec(model, params, torque)
-    x0 = rest_state(model, pv, face, 0.0, method=rest, mode=mode, progress=progress) if x0 is None else x0
+    p, torque = _checked_pvec(model, params, torque)
+    x0 = rest_state(model, p, face, 0.0, method=rest, mode=mode, progress=progress) if x0 is None else x0
     act, t_rel = jump_actuation(model, face, torque)
-    res = simulate(model, pv, x0, act, (0.0, t_rel + after_release), mode=mode, accuracy=accuracy, rtol=rtol,
+    res = simulate(model, p, x0, act, (0.0, t_rel + after_release), mode=mode, accuracy=accuracy, rtol=rtol,
                    atol=atol, progress=progress, **kw)
     rest_z = float(res.com[0, 2])
-    m = jump_metrics(model, pv, res, rest_z, t_rel)
+    m = jump_metrics(model, p, res, rest_z, t_rel)
     m.update({"scenario": "standard-jump", "torque_Nm": float(torque), "face": list(face),
               "wall_time_s": time.perf_counter() - t_wall})
     return res, m
@@ -266,13 +266,13 @@ def release_jump(model, params, torque: float | None = None, face=DEFAULT_FACE, 
     """Release jump: from rest with τ (default: the parameters' ``motor_torque``) held on the jumping pair
     (:func:`rest_state` by ``rest``), release at t = 0."""
     t_wall = time.perf_counter()
-    pv, torque = _checked_pvec(model, params, torque)
-    x_rest0 = rest_state(model, pv, face, 0.0, method=rest, mode=mode, progress=progress)
-    rest_z = float(model.functions["com"](x_rest0[:model.nq], x_rest0[model.nq:], pv)[0][2])
-    x0 = rest_state(model, pv, face, torque, method=rest, mode=mode, progress=progress)
-    res = simulate(model, pv, x0, None, (0.0, duration), mode=mode, accuracy=accuracy, rtol=rtol, atol=atol,
+    p, torque = _checked_pvec(model, params, torque)
+    x_rest0 = rest_state(model, p, face, 0.0, method=rest, mode=mode, progress=progress)
+    rest_z = float(model.functions["com"](x_rest0[:model.nq], x_rest0[model.nq:], p)[0][2])
+    x0 = rest_state(model, p, face, torque, method=rest, mode=mode, progress=progress)
+    res = simulate(model, p, x0, None, (0.0, duration), mode=mode, accuracy=accuracy, rtol=rtol, atol=atol,
                    progress=progress, **kw)
-    m = jump_metrics(model, pv, res, rest_z, 0.0, x_rest=x_rest0)
+    m = jump_metrics(model, p, res, rest_z, 0.0, x_rest=x_rest0)
     m.update({"scenario": "release-jump", "torque_Nm": float(torque), "face": list(face),
               "compressed_com_height_m": float(res.com[0, 2]), "wall_time_s": time.perf_counter() - t_wall})
     return res, m
@@ -287,9 +287,9 @@ def settle(model, params, face=DEFAULT_FACE, *, drop_height: float = 0.02, durat
     energy scale (2.5 J) is 28× smaller than the jump's, so the fast preset's state errors give a power
     residual of 5.5e-4 of it (legacy: 5.9e-5), above simulate's 1e-4 check; the run is short either way."""
     t_wall = time.perf_counter()
-    pv = _pvec(model, params)
-    q0 = model.reference_configuration(pv, face=face, height=drop_height)
-    res = simulate(model, pv, np.r_[q0, np.zeros(model.nq)], None, (0.0, duration), mode=mode, accuracy=accuracy,
+    p = _pvec(model, params)
+    q0 = model.reference_configuration(p, face=face, height=drop_height)
+    res = simulate(model, p, np.r_[q0, np.zeros(model.nq)], None, (0.0, duration), mode=mode, accuracy=accuracy,
                    rtol=rtol, atol=atol, progress=progress, **kw)
     contact = np.where(res.depth[-1] > 0)[0]
     m = {
@@ -331,8 +331,8 @@ def contact_sensitivity(model, params, factors=(0.5, 2.0), torque: float | None 
         vals = {k: v.copy() for k, v in vals0.items()}
         if name != "nominal":
             vals[name] = vals[name] * f
-        pv = model.layout.pack(vals)
-        _, m = standard_jump(model, pv, torque, mode=mode, accuracy=accuracy, rtol=rtol, progress=progress)
+        p = model.layout.pack(vals)
+        _, m = standard_jump(model, p, torque, mode=mode, accuracy=accuracy, rtol=rtol, progress=progress)
         row = {"parameter": name, "factor": f, "apex_com_height_m": m["apex_com_height_m"],
                "apex_rise_m": m["apex_rise_m"], "rest_com_height_m": m["rest_com_height_m"],
                "flight_time_s": m["flight_time_s"]}

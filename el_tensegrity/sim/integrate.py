@@ -43,7 +43,7 @@ class Trajectory:
 
 
 @_limits.bounded
-def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: float = 1e-8,
+def integrate(model, x0, p, t_grid, u=None, *, method: str = "idas", rtol: float = 1e-8,
               atol: float = 1e-10, max_num_steps: int = 10 ** 6, mode: str = "interpreted") -> Trajectory:
     """Integrate ``ẋ = F(x, u, p)`` with a constant torque ``u`` from ``x0`` over ``t_grid``.
 
@@ -74,7 +74,7 @@ def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: fl
     I = interval_integrator(model, tuple(taus), opts)
     try:
         with _limits.interruptible():
-            X, _ = I(x0, np.zeros(len(DISSIPATION_TERMS) + model.nu), pvec, u, u, span)
+            X, _ = I(x0, np.zeros(len(DISSIPATION_TERMS) + model.nu), p, u, u, span)
     except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
         if _limits.interrupted_by_deadline(exc):
             raise _limits.wall_error("integrate", _limits.current_limits(), t_reached=float(t_grid[0]),
@@ -93,31 +93,31 @@ def integrate(model, x0, pvec, t_grid, u=None, *, method: str = "idas", rtol: fl
     return Trajectory(t_grid, X, dict(I.stats))
 
 
-def energy_check(model, pvec, duration: float = 1.0, *, seed: int = 0, speed: float = 0.2,
+def energy_check(model, p, duration: float = 1.0, *, seed: int = 0, speed: float = 0.2,
                  rtol: float = 1e-11, atol: float = 1e-12, n_out: int = 101) -> dict:
     """Passive, undamped, ground-free run from a perturbed rest shape; returns the relative energy drift.
 
-    Every damping coefficient of ``pvec`` is zeroed (``model.undamped``), so energy must be conserved
+    Every damping coefficient of ``p`` is zeroed (``model.undamped``), so energy must be conserved
     exactly; the initial state is the reference configuration with every end node moved 0.5 % towards the
     centre (a compressed, excited structure) and random velocities of RMS ``speed`` m/s, projected onto the
     constraints.
     """
-    pv = model.undamped(pvec)
-    q0 = model.reference_configuration(pv)
+    p = model.undamped(p)
+    q0 = model.reference_configuration(p)
     X = q0.reshape(-1, 3)
     cen = X[:model.n_end].mean(axis=0)
     X[:model.n_end] = cen + 0.995 * (X[:model.n_end] - cen)
     rng = np.random.default_rng(seed)
-    q, v = model.project(X.ravel(), rng.normal(scale=speed, size=model.nq), pv)
+    q, v = model.project(X.ravel(), rng.normal(scale=speed, size=model.nq), p)
     t = np.linspace(0.0, duration, n_out)
     import time
 
     t0 = time.perf_counter()
-    tr = integrate(model, np.r_[q, v], pv, t, method="adams", rtol=rtol, atol=atol)
+    tr = integrate(model, np.r_[q, v], p, t, method="adams", rtol=rtol, atol=atol)
     wall = time.perf_counter() - t0
-    E = np.array([float(model["energy"](xk[:model.nq], xk[model.nq:], pv)[-1]) for xk in tr.x])
+    E = np.array([float(model["energy"](xk[:model.nq], xk[model.nq:], p)[-1]) for xk in tr.x])
     scale = max(abs(E[0]), 1e-12)
-    g = [np.max(np.abs(model["constraints"](xk[:model.nq], xk[model.nq:], pv)[0].full()))
+    g = [np.max(np.abs(model["constraints"](xk[:model.nq], xk[model.nq:], p)[0].full()))
          for xk in tr.x] if model.n_constraints else [0.0]
     return {
         "energy_initial_J": float(E[0]),

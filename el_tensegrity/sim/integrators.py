@@ -265,7 +265,7 @@ class IntervalIntegrator:
         n_u = 2 if self.knots is None else len(self.knots)
         P = S.sym("P", n_p + n_u * nu + 1)
         tau = S.sym("tau")
-        pv, h = P[:n_p], P[-1]
+        p, h = P[:n_p], P[-1]
         Uk = ca.reshape(P[n_p:n_p + n_u * nu], nu, n_u)
         if self.knots is None:  # linear inside the interval
             u = Uk[:, 0] + (Uk[:, 1] - Uk[:, 0]) * tau
@@ -275,7 +275,7 @@ class IntervalIntegrator:
         # per-component tolerance by scaling (see IntegratorOptions): IDAS integrates x̃ = x / s
         self.scale = None if atolv is None else atolv / atolv[0]
         xs = xa if self.scale is None else xa * ca.DM(self.scale)
-        xdot, pw = fn(xs[:nx], u, pv)
+        xdot, pw = fn(xs[:nx], u, p)
         dae = {"x": xa, "p": P, "t": tau}
         if options.power_states:
             dae["ode"] = h * ca.vertcat(xdot, pw)

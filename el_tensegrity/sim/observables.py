@@ -63,8 +63,8 @@ class LazyExtras(Mapping):
     """The dense outputs besides states and energies: a mapping whose groups (:data:`LAZY_GROUPS`) are
     evaluated on first access.  ``values`` holds what is already known (computed groups and plain arrays)."""
 
-    def __init__(self, model, pv, Q, V, U, values: dict | None = None):
-        self._model, self._pv, self._Q, self._V, self._U = model, pv, Q, V, U
+    def __init__(self, model, p, Q, V, U, values: dict | None = None):
+        self._model, self._pv, self._Q, self._V, self._U = model, p, Q, V, U
         self.values = dict(values or {})
         self._where = {name: g for g, (_, _, outs) in LAZY_GROUPS.items() for name in outs}
 

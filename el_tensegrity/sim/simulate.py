@@ -150,7 +150,7 @@ class _Stepper:
     (uniform τ-grids of ``n`` outputs) and counts the steps: of the trajectory (``n_steps``) and of the
     re-integrations that locate events or a failure (``n_steps_refine``)."""
 
-    def __init__(self, model, pv, opts: IntegratorOptions, max_step: float | None,
+    def __init__(self, model, p, opts: IntegratorOptions, max_step: float | None,
                  budget: _limits.StepBudget | None = None, restate=None):
         # the run bounds (sim.limits): the step budget caps SUNDIALS's steps per output interval (one value
         # per run); whether its cap or the caller's max_num_steps binds decides what "too much work" means.
@@ -160,7 +160,7 @@ class _Stepper:
         cap = self.budget.max_num_steps()
         self.budget_binds = cap < opts.max_num_steps
         opts = replace(opts, max_num_steps=min(cap, opts.max_num_steps))
-        self.model, self.pv, self.opts, self.max_step = model, pv, opts, max_step
+        self.model, self.p, self.opts, self.max_step = model, p, opts, max_step
         self.nx = model.nx
         self.n_steps = 0
         self.n_steps_refine = 0
@@ -171,7 +171,7 @@ class _Stepper:
         I = interval_integrator(self.model, _uniform(n), opts)
         try:
             with _limits.interruptible():  # the wall-clock alarm may end this call
-                X, E = I(xa[:self.nx], xa[self.nx:], self.pv, ua, ub, T)
+                X, E = I(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T)
         except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
             if _limits.interrupted_by_deadline(exc):
                 raise self.restate(_limits.wall_error("simulate", _limits.current_limits())) from None
@@ -282,15 +282,15 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     opts = IntegratorOptions(mode=mode, method="idas", accuracy=accuracy, rtol=rtol, atol=atol,
                              linear_solver=linear_solver, max_num_steps=max_num_steps, power_states=power_states,
                              jacobian=jacobian)
-    pv = params if isinstance(params, np.ndarray) else model.parameters(params)
-    pv = np.asarray(pv, float).ravel()
-    if pv.size != model.layout.size:
-        raise ValueError(f"parameter vector has {pv.size} entries, the model expects {model.layout.size}")
+    p = params if isinstance(params, np.ndarray) else model.parameters(params)
+    p = np.asarray(p, float).ravel()
+    if p.size != model.layout.size:
+        raise ValueError(f"parameter vector has {p.size} entries, the model expects {model.layout.size}")
     x0 = np.asarray(x0, float).ravel()
     if x0.size != model.nx or not np.all(np.isfinite(x0)):
         raise ValueError(f"x0 must be {model.nx} finite numbers (q then v), got {x0.size} entries")
     if project:
-        q0, v0 = model.project(x0[:model.nq], x0[model.nq:], pv)
+        q0, v0 = model.project(x0[:model.nq], x0[model.nq:], p)
         x0 = np.r_[q0, v0]
     table, controller = _normalise_actuation(actuation, model.nu, t0, tf)
     nx, nu = model.nx, model.nu
@@ -313,8 +313,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
     us.append(np.asarray(u_first, float).ravel())
     events: list = []
-    stepper = _Stepper(model, pv, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
-                       lambda err: _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper))
+    stepper = _Stepper(model, p, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
+                       lambda err: _at_last_output(err, model, p, ts, xs, us, events, power_tol, stepper))
     ev_state = _EventState()
     stop_time = None
     for a, b in stepper.budget.windows(bounds, split=controller is None):
@@ -331,7 +331,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         try:
             Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
         except SimulationError as err:
-            err.partial = _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
+            err.partial = _partial(model, p, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
             raise
         tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
         uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
@@ -340,10 +340,10 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         us.extend(uc)
         if detect_events:
             rein = _refiner(stepper, ua, ub, a, T) if event_location != "hermite" else None
-            herm = _interpolator(model, pv, ua, ub, a, T) if event_location != "reintegrate" else None
+            herm = _interpolator(model, p, ua, ub, a, T) if event_location != "reintegrate" else None
             refine = {k: (herm if event_location == "hermite" or (event_location == "auto" and k == "apex")
                           else rein) for k in EVENT_KINDS}
-            new = ev_state.scan(model, pv, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]), refine)
+            new = ev_state.scan(model, p, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]), refine)
             events.extend(new)
             if stop_at and stop_time is None:
                 hit = [e for e in new if e["kind"] == stop_at]
@@ -371,14 +371,14 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
         U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
         events = [e for e in events if e["t"] <= stop_time]
-    res = _assemble(model, pv, t_arr, X_arr, U_arr, events, power_tol)
+    res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol)
     res.stats = {"n_steps": stepper.n_steps, "n_steps_refine": stepper.n_steps_refine, "n_chunks": len(bounds) - 1,
                  "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0], "atol": opts.tolerances[1]}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
 
 
-def _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper):
+def _at_last_output(err, model, p, ts, xs, us, events, power_tol, stepper):
     """A bound's error restated at the run's last stored output ``ts[-1]``: its time, state and the result
     up to there (assembled on first access of ``err.partial``)."""
     t_last, nx = float(ts[-1]), stepper.nx
@@ -387,7 +387,7 @@ def _at_last_output(err, model, pv, ts, xs, us, events, power_tol, stepper):
     err.x_last, err.t_last, err.t_reached, err.t_fail = xs[-1][:nx], t_last, t_last, t_last
     err._x_aug = xs[-1]
     ts, xs, us, events = list(ts), list(xs), list(us), list(events)
-    err.partial = lambda: _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, None, None, t_last, 1.0)
+    err.partial = lambda: _partial(model, p, ts, xs, us, events, power_tol, stepper, err, None, None, t_last, 1.0)
     return err
 
 
@@ -431,7 +431,7 @@ def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
     raise err
 
 
-def _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T):
+def _partial(model, p, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T):
     """The :class:`SimulationResult` up to the last good output before a failure (or None)."""
     t, X, U = list(ts), list(xs), list(us)
     if err.t_last is not None and err.t_last > t[-1]:
@@ -441,7 +441,7 @@ def _partial(model, pv, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PowerBalanceWarning)
-            res = _assemble(model, pv, np.array(t), np.array(X), np.array(U), list(events), power_tol)
+            res = _assemble(model, p, np.array(t), np.array(X), np.array(U), list(events), power_tol)
     except Exception:  # noqa: BLE001 - a partial result is a courtesy; the integration error is what counts
         return None
     res.stats = {"n_steps": stepper.n_steps, "mode": stepper.opts.mode, "accuracy": stepper.opts.accuracy,
@@ -461,7 +461,7 @@ def _refiner(stepper: _Stepper, ua, ub, a, T, n_sub: int = 64):
     return refine
 
 
-def _interpolator(model, pv, ua, ub, a, T, n_sub: int = 64):
+def _interpolator(model, p, ua, ub, a, T, n_sub: int = 64):
     """Return f(t_left, x_left, t_right, x_right) -> (t_sub, X_sub): the cubic Hermite interpolant of the
     augmented state ``[x; e]`` between two outputs, from their values and derivatives (``ode_power`` at the
     two ends, the torque linear in between), on a fine grid.  Its error is O(h⁴ x⁗) where the motion is
@@ -470,7 +470,7 @@ def _interpolator(model, pv, ua, ub, a, T, n_sub: int = 64):
 
     def deriv(t, x):
         u = ua + (ub - ua) * (t - a) / T
-        xdot, pw = f(x[:model.nx], u, pv)
+        xdot, pw = f(x[:model.nx], u, p)
         return np.r_[xdot.full().ravel(), pw.full().ravel()]
 
     def refine(tl, xl, tr, xr):
@@ -492,28 +492,28 @@ class _EventState:
         self.in_flight = None  # unknown until the first sample
         self.apex_done = False  # the current flight phase has had its apex
 
-    def scan(self, model, pv, t, X, refine):
+    def scan(self, model, p, t, X, refine):
         out = []
-        zmin, vz, zc = event_signals(model, pv, X)
+        zmin, vz, zc = event_signals(model, p, X)
         if self.in_flight is None:
             # a run that starts airborne is in a flight phase whose apex is still to come
             self.in_flight = bool(zmin[0] > 0)
         for k in range(len(t) - 1):
             seg = (t[k], X[k], t[k + 1], X[k + 1])
             if not self.in_flight and zmin[k + 1] > 0:
-                out.append(self._locate("take-off", model, pv, seg, refine))
+                out.append(self._locate("take-off", model, p, seg, refine))
                 self.in_flight, self.apex_done = True, False
             elif self.in_flight and zmin[k + 1] <= 0:
-                out.append(self._locate("touch-down", model, pv, seg, refine))
+                out.append(self._locate("touch-down", model, p, seg, refine))
                 self.in_flight = False
             if self.in_flight and not self.apex_done and vz[k] > 0 >= vz[k + 1]:
-                out.append(self._locate("apex", model, pv, seg, refine))
+                out.append(self._locate("apex", model, p, seg, refine))
                 self.apex_done = True
         return out
 
-    def _locate(self, kind, model, pv, seg, refine):
+    def _locate(self, kind, model, p, seg, refine):
         ts, Xs = refine[kind](*seg)
-        zmin, vz, zc = event_signals(model, pv, Xs)
+        zmin, vz, zc = event_signals(model, p, Xs)
         if kind == "touch-down":
             idx = np.where(zmin[1:] <= 0)[0]
         elif kind == "apex":
@@ -535,13 +535,13 @@ class _EventState:
 
 
 # ------------------------------------------------------------------------------------------------ assembly
-def _assemble(model, pv, t, X, U, events, power_tol) -> SimulationResult:
+def _assemble(model, p, t, X, U, events, power_tol) -> SimulationResult:
     """The result: energies, COM and power balance now (one mapped call of :func:`observables`), the other
     dense outputs when they are first read (:class:`~el_tensegrity.sim.observables.LazyExtras`)."""
     nx, nq, nu = model.nx, model.nq, model.nu
     N = t.size
     Q, V = X[:, :nq].T, X[:, nq:nx].T
-    obs = evaluate_mapped(observables(model), [X[:, :nx].T, pv[:, None]], N)
+    obs = evaluate_mapped(observables(model), [X[:, :nx].T, p[:, None]], N)
     n_e = len(ENERGY_TERMS) + 1
     energy = {nm: obs[k].ravel() for k, nm in enumerate(list(ENERGY_TERMS) + ["total"])}
     com, com_vel = obs[n_e], obs[n_e + 1]
@@ -554,7 +554,7 @@ def _assemble(model, pv, t, X, U, events, power_tol) -> SimulationResult:
     Vtot = energy["total"] - T
     scale = max(float(np.max(T)), float(np.max(np.abs(Vtot - Vtot[0]))), float(D_tot[-1]),
                 float(np.sum(np.abs(W[-1]))), 1e-9)
-    extras = LazyExtras(model, pv, Q, V, U.T, {"com": com, "com_vel": com_vel, "dissipated_total": D_tot})
+    extras = LazyExtras(model, p, Q, V, U.T, {"com": com, "com_vel": com_vel, "dissipated_total": D_tot})
     res = SimulationResult(t=t, x=X[:, :nx], u=U, nq=nq, extras=extras, energy=energy, dissipated=diss,
                            motor_work=W, events=events, power_residual=resid, energy_scale=scale)
     rel = res.power_balance_relative
