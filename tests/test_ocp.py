@@ -230,7 +230,9 @@ def test_multistart_through_an_executor(model, params, release_ocp):
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
         r = best_jump(model, params, ocp=release_ocp, starts=3, seed=3, executor=ex, max_iter=4, verify=False,
                       progress=False)
-    assert len(r.starts) == 3 and all(math.isfinite(s["objective"]) for s in r.starts)
+    # every start is reported; a random start whose integration fails (an extreme profile) says why
+    assert len(r.starts) == 3 and all(math.isfinite(s["objective"]) or s["error"] for s in r.starts)
+    assert math.isfinite(r.starts[0]["objective"]) and r.starts[0]["feasible"]
     assert r.objective == max(s["objective"] for s in r.starts if s.get("feasible"))
 
 
