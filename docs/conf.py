@@ -65,7 +65,7 @@ myst_heading_anchors = 3
 # directive does not, so a re-exported name is documented once, where it is defined)
 autodoc_default_options = {"member-order": "bysource", "show-inheritance": True, "undoc-members": True}
 autodoc_typehints = "signature"
-autodoc_preserve_defaults = True
+autodoc_preserve_defaults = False  # the run-bound wrapper of simulate/integrate adds keywords
 autodoc_mock_imports = ["mujoco"]
 
 nitpicky = True

@@ -4,9 +4,9 @@ Sub-commands live in this package, one module each, discovered automatically (mo
 are helpers): a module defines ``NAME`` (the sub-command), ``HELP`` (one line), ``add_arguments(parser)``
 and ``run(args) -> int`` (its exit code).
 
-:func:`main` applies one exit-code table to every command (:data:`._common.EXIT_CODES`): 0 ok, 1 the
+:func:`main` applies one exit-code table to every command (``_common.EXIT_CODES``): 0 ok, 1 the
 physics said no, 2 bad input, 3 internal error (130: interrupted).  A command returns its code or raises;
-:func:`._common.exit_code` maps the exception (the CLI's ``InputError`` / ``PhysicsError``, the library's
+``_common.exit_code`` maps the exception (the CLI's ``InputError`` / ``PhysicsError``, the library's
 ``ValueError`` family → 2, ``SimulationError`` / ``RunLimitExceeded`` / ``RestStateError`` → 1, anything
 else → 3), and the message is one line on stderr naming the command.  Shared pieces a command uses
 (``_common``): ``number(...)`` argparse types that refuse NaN/inf/out-of-range values, ``load_params``

@@ -10,7 +10,7 @@ checked before the simulation starts.
 Exit codes: 0 = done and the power balance ``max |E(t) − E(0) + D(t) − W(t)|`` is within ``--power-tol`` of
 the energy scale; 1 = that check failed (the figures are still printed and written, the JSON's ``checks``
 says why), the integration failed or a run bound (``--max-wall``, ``--max-steps-per-second``) was reached;
-2 = bad input; 3 = internal error (the table of :data:`el_tensegrity.cli._common.EXIT_CODES`).
+2 = bad input; 3 = internal error (the table of ``el_tensegrity.cli._common.EXIT_CODES``).
 """
 
 from __future__ import annotations

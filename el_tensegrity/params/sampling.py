@@ -64,7 +64,7 @@ def _open_lower(rule) -> tuple[float | None, bool]:
 
 def sampling_box(decades: float = 1.0, p_zero: float = 0.1, *, fraction: float = 1.0, fields=None,
                  base: Params | None = None) -> dict[str, SamplingRange]:
-    """``{field: SamplingRange}`` for ``fields`` (default: every field except :data:`FIXED_BY_DEFAULT`).
+    """``{field: SamplingRange}`` for ``fields`` (default: every field except ``FIXED_BY_DEFAULT``).
 
     ``decades``: the half-width of the log-uniform range of a field without an upper bound, around its
     value in ``base`` (default: the ``standard`` preset; a zero default uses ``[1e-3, 1]``).

@@ -11,8 +11,8 @@ Two bounds, both reported in the error that ends a run (:class:`RunLimitExceeded
   restart, an impact or a release is normal; one that needs ``BURST`` times the budget's rate for a whole
   output interval is not); the steps are charged to the run after every call and checked against
   ``max_steps_per_second · (t − t0) + STEP_BUDGET_FLOOR``; and the first call of a run, and every call
-  while the run uses more than :data:`WINDOW_RATE_FRACTION` of its budget's rate, covers at most
-  :data:`WINDOW_S` of simulated time, so that a run that is too stiff is stopped after a short window
+  while the run uses more than ``WINDOW_RATE_FRACTION`` of its budget's rate, covers at most
+  ``WINDOW_S`` of simulated time, so that a run that is too stiff is stopped after a short window
   instead of a whole chunk.  Exhausting the budget raises :class:`StepBudgetExceeded` with the time
   reached.
 * **Wall clock** ``max_wall_s`` (default: none): a deadline on ``time.monotonic()``.  It is checked between
@@ -25,7 +25,7 @@ code (``with run_limits(max_wall_s=60): ...``), which is how a command bounds *e
 state's settling, the jump, a form finding — without threading options through every function.  A nested
 block can only tighten: the smaller budget and the earlier deadline win (the default budget is not a
 bound a block tightens: the outermost block that sets a budget may raise it).  The context is a
-:mod:`contextvars` variable: each thread (and each worker process) has its own; there is no global state.
+``contextvars`` variable: each thread (and each worker process) has its own; there is no global state.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ OUTPUT_FLOOR = 500
 #: How far one output interval may exceed the budget's average rate beyond :data:`OUTPUT_FLOOR`.
 BURST = 5.0
 #: While a run uses more than this fraction of its budget's rate (and in its first call), its integrator
-#: calls cover at most :data:`WINDOW_S` of simulated time, so the budget is checked that often.
+#: calls cover at most ``WINDOW_S`` of simulated time, so the budget is checked that often.
 WINDOW_RATE_FRACTION = 0.25
 WINDOW_S = 0.05
 
@@ -77,7 +77,7 @@ class RunLimitExceeded(RuntimeError):
 
     @property
     def partial(self):
-        """The result up to :attr:`t_last` (or None), assembled on first access: the run ends at its bound
+        """The result up to ``t_last`` (or None), assembled on first access: the run ends at its bound
         without spending time after it on output the caller may not want."""
         if self._partial is None and self._partial_fn is not None:
             fn, self._partial_fn = self._partial_fn, None
@@ -281,11 +281,11 @@ def bounded(fn):
     ps = list(sig.parameters.values())
     at = next((i for i, q in enumerate(ps) if q.kind is inspect.Parameter.VAR_KEYWORD), len(ps))
     wrapper.__signature__ = sig.replace(parameters=ps[:at] + extra + ps[at:])
-    wrapper.__doc__ = (fn.__doc__ or "") + (
-        "\n    Run bounds (:mod:`el_tensegrity.sim.limits`): ``max_steps_per_second`` (integrator steps per "
-        "simulated second,\n    default the enclosing ``run_limits`` block's or "
-        f"{DEFAULT_MAX_STEPS_PER_SECOND}) and ``max_wall_s`` (wall-clock limit, s; default none)\n    end the "
-        "run with :class:`StepBudgetExceeded` / :class:`WallClockExceeded`.\n")
+    wrapper.__doc__ = (fn.__doc__ or "").rstrip() + (
+        "\n\n    Other Parameters\n    ----------------\n    max_steps_per_second, max_wall_s\n"
+        "        run bounds (:mod:`el_tensegrity.sim.limits`): integrator steps per simulated second (default "
+        f"the enclosing\n        ``run_limits`` block's or {DEFAULT_MAX_STEPS_PER_SECOND}) and a wall-clock limit "
+        "(s; default none);\n        the run ends with :class:`StepBudgetExceeded` / :class:`WallClockExceeded`.\n")
     return wrapper
 
 
@@ -326,7 +326,7 @@ class StepBudget:
     @property
     def per_second(self) -> float | None:
         """The budget's rate: the one set by a block or a call, else the default scaled to the run's
-        tolerance (:func:`default_rate`)."""
+        tolerance (``default_rate``)."""
         if self.limits.steps_set or self.limits.max_steps_per_second is None:
             return self.limits.max_steps_per_second
         return default_rate(self.rtol, self.limits.max_steps_per_second)
@@ -347,8 +347,8 @@ class StepBudget:
         return min(n, int(cap)) if cap is not None else n
 
     def window(self, t: float, first: bool) -> float:
-        """The longest simulated span the next integrator call may cover (s): :data:`WINDOW_S` for the
-        first call of a run and while its rate is above :data:`WINDOW_RATE_FRACTION` of the budget's,
+        """The longest simulated span the next integrator call may cover (s): ``WINDOW_S`` for the
+        first call of a run and while its rate is above ``WINDOW_RATE_FRACTION`` of the budget's,
         otherwise unlimited."""
         if self.per_second is None:
             return math.inf
