@@ -395,6 +395,12 @@ def wrapper_source(J_ref: ca.Function, jac_name: str, groups: dict[str, str]) ->
                    + " ".join(f"r[{k}] = res[{i}];" for k, i in enumerate(idx))
                    + f"\n    if ({fname}(a, r, iw, w, 0)) return 1;\n  }}\n")
     src.append("  return 0;\n}\n")
+    # the rest of CasADi's external-function API, so that a C program can call this Jacobian like any
+    # generated Function (the wrapper keeps no state: one memory slot, no reference counting needed)
+    src.append(f"CASADI_SYMBOL_EXPORT int {jac_name}_checkout(void) {{ return 0; }}\n"
+               f"CASADI_SYMBOL_EXPORT void {jac_name}_release(int mem) {{ (void)mem; }}\n"
+               f"CASADI_SYMBOL_EXPORT void {jac_name}_incref(void) {{}}\n"
+               f"CASADI_SYMBOL_EXPORT void {jac_name}_decref(void) {{}}\n")
     src.append(f"CASADI_SYMBOL_EXPORT casadi_int {jac_name}_n_in(void) {{ return {n_in}; }}\n"
                f"CASADI_SYMBOL_EXPORT casadi_int {jac_name}_n_out(void) {{ return {n_out}; }}\n")
     for io, names, n in (("in", J_ref.name_in(), n_in), ("out", names_out, n_out)):
