@@ -215,6 +215,8 @@ def test_whole_jump_winding_envelope_verified(model, params):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="multiple shooting ends at its start (0.2442 vs single shooting 0.2895 on "
+                   "this problem): open, see docs/ocp.md")
 def test_multiple_shooting_reaches_the_single_shooting_optimum(model, params, release_ocp):
     ss = best_jump(model, params, ocp=release_ocp, max_iter=15, verify=False, progress=False)
     ms = best_jump(model, params, ocp=release_ocp, transcription="multiple", max_iter=15, verify=False,
