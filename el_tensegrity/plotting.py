@@ -212,60 +212,83 @@ def plot_jump_summary(traj, path, title: str | None = None):
     a3 = fig.add_subplot(gs[2, 0], sharex=a1)
     b1 = fig.add_subplot(gs[0:2, 1])
     b2 = fig.add_subplot(gs[2, 1])
-
-    # heights
-    zmin = np.asarray(traj.q)[:, 2::3].min(axis=1)
-    if traj.joints.size:
-        zmin = np.minimum(zmin, np.asarray(traj.joints)[:, :, 2].min(axis=1))
-    a1.plot(t, traj.com[:, 2] * 100, "k-", lw=1.4, label="COM height")
-    a1.plot(t, zmin * 100, "-", color="tab:blue", lw=0.9, label="lowest point")
-    rest = m.get("rest_com_height_m")
-    if rest is not None:
-        a1.axhline(rest * 100, color="0.5", lw=0.8, ls=":", label="COM at rest")
-    if m.get("took_off"):
-        t_a = m["take_off_time_s"] if m["take_off_time_s"] is not None else t[0]
-        t_b = m["touch_down_time_s"] if m["touch_down_time_s"] is not None else t[-1]
-        a1.axvspan(t_a, t_b, color="tab:green", alpha=0.12, label=f"flight {t_b - t_a:.3f} s")
-        a1.plot([m["apex_time_s"]], [m["apex_com_height_m"] * 100], "v", color="tab:red",
-                label=f"apex: rise {m['apex_rise_m'] * 100:.1f} cm")
-        a1.plot([m["clearance_time_s"]], [m["clearance_m"] * 100], "^", color="tab:blue",
-                label=f"clearance {m['clearance_m'] * 100:.1f} cm")
-    for i, b in enumerate(m.get("bounces") or []):
-        a1.axvline(b["t_start"], color="tab:orange", lw=0.8, ls="--", label="bounce" if i == 0 else None)
-    for i, h in enumerate(m.get("hops") or []):
-        te = h["t_end"] if h["t_end"] is not None else t[-1]
-        a1.axvspan(h["t_start"], te, color="0.6", alpha=0.15, label="later hop" if i == 0 else None)
+    _summary_heights(a1, traj, t, m)
     if pr.get("release_time_s"):
         for ax in (a1, a2, a3):
             ax.axvline(pr["release_time_s"], color="0.3", lw=0.8, ls="-.")
         a1.text(pr["release_time_s"], 0.5, " release", fontsize=7, va="bottom",
                 transform=a1.get_xaxis_transform())
+    _summary_static_estimate(a1, m)
+    _summary_legs(a2, a3, traj, t)
+    _summary_energies(b1, traj, t, m)
+    _summary_budget(b2, m)
+    fig.suptitle(title or _summary_title(m, pr), fontsize=11)
+    try:
+        save_figure_atomic(fig, path, dpi=110, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+def _summary_heights(ax, traj, t, m) -> None:
+    """COM and lowest-point heights (cm) with the flight shaded, the apex, clearance, bounces and hops."""
+    zmin = np.asarray(traj.q)[:, 2::3].min(axis=1)
+    if traj.joints.size:
+        zmin = np.minimum(zmin, np.asarray(traj.joints)[:, :, 2].min(axis=1))
+    ax.plot(t, traj.com[:, 2] * 100, "k-", lw=1.4, label="COM height")
+    ax.plot(t, zmin * 100, "-", color="tab:blue", lw=0.9, label="lowest point")
+    rest = m.get("rest_com_height_m")
+    if rest is not None:
+        ax.axhline(rest * 100, color="0.5", lw=0.8, ls=":", label="COM at rest")
+    if m.get("took_off"):
+        t_a = m["take_off_time_s"] if m["take_off_time_s"] is not None else t[0]
+        t_b = m["touch_down_time_s"] if m["touch_down_time_s"] is not None else t[-1]
+        ax.axvspan(t_a, t_b, color="tab:green", alpha=0.12, label=f"flight {t_b - t_a:.3f} s")
+        ax.plot([m["apex_time_s"]], [m["apex_com_height_m"] * 100], "v", color="tab:red",
+                label=f"apex: rise {m['apex_rise_m'] * 100:.1f} cm")
+        ax.plot([m["clearance_time_s"]], [m["clearance_m"] * 100], "^", color="tab:blue",
+                label=f"clearance {m['clearance_m'] * 100:.1f} cm")
+    for i, b in enumerate(m.get("bounces") or []):
+        ax.axvline(b["t_start"], color="tab:orange", lw=0.8, ls="--", label="bounce" if i == 0 else None)
+    for i, h in enumerate(m.get("hops") or []):
+        te = h["t_end"] if h["t_end"] is not None else t[-1]
+        ax.axvspan(h["t_start"], te, color="0.6", alpha=0.15, label="later hop" if i == 0 else None)
+
+
+def _summary_static_estimate(ax, m) -> None:
+    """The eq-2.19 static estimate as a note above the heights, then the height panel's labels."""
     est = (m.get("static_estimate") or {}).get("h_estimate_m")
     if est is not None:
-        a1.text(0.01, 0.97, f"static estimate eq 2.19: h = {est * 100:.0f} cm (off scale); simulated / static "
-                f"= {m.get('apex_rise_over_static', float('nan')):.3f}", transform=a1.transAxes, fontsize=7.5,
+        ax.text(0.01, 0.97, f"static estimate eq 2.19: h = {est * 100:.0f} cm (off scale); simulated / static "
+                f"= {m.get('apex_rise_over_static', float('nan')):.3f}", transform=ax.transAxes, fontsize=7.5,
                 va="top")
-    lo, hi = a1.get_ylim()
-    a1.set_ylim(lo, hi + 0.15 * (hi - lo))  # room for the static-estimate line above the apex
-    a1.set_ylabel("height (cm)")
-    a1.legend(fontsize=7, loc="center left", ncol=2)
-    a1.grid(alpha=0.3)
-    # joint angles and torques of every leg
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + 0.15 * (hi - lo))  # room for the static-estimate line above the apex
+    ax.set_ylabel("height (cm)")
+    ax.legend(fontsize=7, loc="center left", ncol=2)
+    ax.grid(alpha=0.3)
+
+
+def _summary_legs(a_angle, a_torque, traj, t) -> None:
+    """Joint angle (deg) and motor torque (N·m) of every leg, one style per leg."""
     labels = traj.leg_labels
     for k in range(traj.joint_angles.shape[1]):
-        a2.plot(t, np.degrees(traj.joint_angles[:, k]), **leg_style(k), label=f"leg {labels[k]}")
-    a2.set_ylabel("joint angle α (deg)")
-    a2.legend(fontsize=7, ncol=3, loc="lower right")
-    a2.grid(alpha=0.3)
+        a_angle.plot(t, np.degrees(traj.joint_angles[:, k]), **leg_style(k), label=f"leg {labels[k]}")
+    a_angle.set_ylabel("joint angle α (deg)")
+    a_angle.legend(fontsize=7, ncol=3, loc="lower right")
+    a_angle.grid(alpha=0.3)
     u = np.asarray(traj.u, float)
     for k in range(u.shape[1]):
-        a3.plot(t, u[:, k], **leg_style(k), label=f"leg {labels[k]}")
-    a3.set_ylabel("motor torque (N·m)")
-    a3.set_xlabel("time (s)")
-    a3.legend(fontsize=7, ncol=3, loc="upper left")
-    a3.grid(alpha=0.3)
+        a_torque.plot(t, u[:, k], **leg_style(k), label=f"leg {labels[k]}")
+    a_torque.set_ylabel("motor torque (N·m)")
+    a_torque.set_xlabel("time (s)")
+    a_torque.legend(fontsize=7, ncol=3, loc="upper left")
+    a_torque.grid(alpha=0.3)
 
-    # energies against time, relative to the start of the run
+
+def _summary_energies(ax, traj, t, m) -> None:
+    """Energies relative to the start of the run (J): motor work, elastic, gravity, kinetic (COM and the
+    rest), dissipated (total and each mechanism above 2 % of it) and the power-balance residual × 1000."""
     E = traj.energy
     d0 = lambda y: np.asarray(y, float) - float(np.asarray(y, float)[0])  # noqa: E731
     W = d0(np.asarray(traj.motor_work).sum(axis=1))
@@ -274,54 +297,55 @@ def plot_jump_summary(traj, path, title: str | None = None):
     vg = np.asarray(traj.com_vel, float)
     ke_com = 0.5 * mass * np.einsum("ij,ij->i", vg, vg) if mass else None
     D = sum(d0(v) for v in traj.dissipated.values())
-    b1.plot(t, W, "k-", lw=2.0, label="motor work W")
-    b1.plot(t, elastic, "-", color="tab:purple", lw=1.4, label="Δ elastic (springs, cables, barrier, roll)")
-    b1.plot(t, d0(E["gravity"]), "-", color="tab:brown", lw=1.2, label="Δ gravity")
+    ax.plot(t, W, "k-", lw=2.0, label="motor work W")
+    ax.plot(t, elastic, "-", color="tab:purple", lw=1.4, label="Δ elastic (springs, cables, barrier, roll)")
+    ax.plot(t, d0(E["gravity"]), "-", color="tab:brown", lw=1.2, label="Δ gravity")
     if ke_com is not None:
-        b1.plot(t, ke_com - ke_com[0], "-", color="tab:red", lw=1.2, label="kinetic: COM translation ½ m v_G²")
-        b1.plot(t, d0(E["kinetic"]) - (ke_com - ke_com[0]), "-", color="tab:orange", lw=1.0,
+        ax.plot(t, ke_com - ke_com[0], "-", color="tab:red", lw=1.2, label="kinetic: COM translation ½ m v_G²")
+        ax.plot(t, d0(E["kinetic"]) - (ke_com - ke_com[0]), "-", color="tab:orange", lw=1.0,
                 label="kinetic: rotation + vibration")
-    b1.plot(t, D, "-", color="tab:gray", lw=1.6, label="dissipated (all mechanisms)")
+    ax.plot(t, D, "-", color="tab:gray", lw=1.6, label="dissipated (all mechanisms)")
     for mech, y in traj.dissipated.items():
         if float(np.asarray(y)[-1]) > 0.02 * max(float(D[-1]), 1e-12):
-            b1.plot(t, d0(y), ":", lw=1.0, label=f"  dissipated: {mech.replace('_', ' ')}")
-    b1.plot(t, -np.asarray(traj.power_residual) * 1e3, "-", color="tab:cyan", lw=0.8,
+            ax.plot(t, d0(y), ":", lw=1.0, label=f"  dissipated: {mech.replace('_', ' ')}")
+    ax.plot(t, -np.asarray(traj.power_residual) * 1e3, "-", color="tab:cyan", lw=0.8,
             label="power-balance residual × 1000")
-    b1.set_ylabel("energy since t = 0 (J)")
-    b1.set_xlabel("time (s)")
-    b1.grid(alpha=0.3)
-    b1.legend(fontsize=7, loc="upper left")
-    b1.set_title("where the energy goes", fontsize=10)
-    # the budget bars
+    ax.set_ylabel("energy since t = 0 (J)")
+    ax.set_xlabel("time (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title("where the energy goes", fontsize=10)
+
+
+def _summary_budget(ax, m) -> None:
+    """The energy budget (J from t = 0) up to take-off and up to the apex as horizontal bars."""
     bud = m.get("budget") or {}
     wins = [(k, lab) for k, lab in (("take_off", "to take-off"), ("apex", "to apex")) if k in bud]
-    if wins:
-        y = np.arange(len(_BUDGET_ROWS))
-        h = 0.8 / len(wins)
-        for i, (k, lab) in enumerate(wins):
-            vals = [get(bud[k]) for _, get in _BUDGET_ROWS]
-            b2.barh(y + (i - (len(wins) - 1) / 2) * h, vals, height=h, label=f"{lab} ({bud[k]['t_s']:.3f} s)",
-                    color=("tab:blue", "tab:red")[i % 2], alpha=0.8)
-        b2.set_yticks(y, [lab for lab, _ in _BUDGET_ROWS], fontsize=7)
-        b2.invert_yaxis()
-        b2.axvline(0, color="k", lw=0.6)
-        b2.set_xlabel("J (from t = 0)")
-        b2.legend(fontsize=7, loc="lower right")
-        b2.grid(alpha=0.3, axis="x")
-    else:
-        b2.axis("off")
+    if not wins:
+        ax.axis("off")
+        return
+    y = np.arange(len(_BUDGET_ROWS))
+    h = 0.8 / len(wins)
+    for i, (k, lab) in enumerate(wins):
+        vals = [get(bud[k]) for _, get in _BUDGET_ROWS]
+        ax.barh(y + (i - (len(wins) - 1) / 2) * h, vals, height=h, label=f"{lab} ({bud[k]['t_s']:.3f} s)",
+                color=("tab:blue", "tab:red")[i % 2], alpha=0.8)
+    ax.set_yticks(y, [lab for lab, _ in _BUDGET_ROWS], fontsize=7)
+    ax.invert_yaxis()
+    ax.axvline(0, color="k", lw=0.6)
+    ax.set_xlabel("J (from t = 0)")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3, axis="x")
+
+
+def _summary_title(m, pr) -> str:
+    """The figure title: kind of jump, torque, legs, face and the headline metrics."""
     kind = {"standard": "standard jump", "release": "release jump", "profile": "torque-profile jump"}.get(
         pr.get("kind"), "jump")
-    head = title or (f"{kind}: τ = {pr.get('torque_Nm', float('nan')):.4g} N·m on legs "
-                     f"{', '.join(pr.get('jumping_leg_labels', []))}, face {{{', '.join(pr.get('face_labels', []))}}}"
-                     + (f" — apex rise {m['apex_rise_m'] * 100:.1f} cm, clearance {m['clearance_m'] * 100:.1f} cm, "
-                        f"flight {m['flight_time_s']:.3f} s" if m.get("took_off") and m.get("flight_time_s") else ""))
-    fig.suptitle(head, fontsize=11)
-    try:
-        save_figure_atomic(fig, path, dpi=110, bbox_inches="tight")
-    finally:
-        plt.close(fig)
-    return Path(path)
+    return (f"{kind}: τ = {pr.get('torque_Nm', float('nan')):.4g} N·m on legs "
+            f"{', '.join(pr.get('jumping_leg_labels', []))}, face {{{', '.join(pr.get('face_labels', []))}}}"
+            + (f" — apex rise {m['apex_rise_m'] * 100:.1f} cm, clearance {m['clearance_m'] * 100:.1f} cm, "
+               f"flight {m['flight_time_s']:.3f} s" if m.get("took_off") and m.get("flight_time_s") else ""))
 
 
 def plot_ocp_trajectories(runs: dict, path, title: str | None = None) -> None:

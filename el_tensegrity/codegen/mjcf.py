@@ -161,19 +161,9 @@ def mjcf_model(model, p, q, *, contact_radius: float | None = None, timestep: fl
     t = model.topology
     r = float(vals["bar_radius"][0])
     rc = r if contact_radius is None else float(contact_radius)
-    if not (rc > 0 and math.isfinite(rc)):
-        raise ValueError(f"contact_radius = {contact_radius!r} is not allowed: must be a positive length (m)")
-    if not (timestep > 0 and math.isfinite(timestep)):
-        raise ValueError(f"timestep = {timestep!r} is not allowed: must be positive (s)")
-    if not (axial_inertia_scale > 0 and math.isfinite(axial_inertia_scale)):
-        raise ValueError(f"axial_inertia_scale = {axial_inertia_scale!r} is not allowed: must be positive")
-    if integrator not in ("Euler", "RK4", "implicit", "implicitfast", "discrete"):
-        raise ValueError(f"integrator = {integrator!r} is not allowed: choose Euler, RK4, implicit, implicitfast or discrete")
-    names = list(model.node_names)
-    labels = t.short_node_labels
+    _check_mjcf_options(contact_radius, rc, timestep, axial_inertia_scale, integrator)
     total_mass = float(np.sum(vals["leg_bar_mass"]) + np.sum(vals["attached_mass"]) + np.sum(vals["bar_mass"]))
     member = "contype=\"2\" conaffinity=\"2\"" if model.member_contact else "contype=\"0\" conaffinity=\"0\""
-    touch = 'contype="1" conaffinity="0" condim="3"' if model.ground else 'contype="0" conaffinity="0"'
     mu = float(vals["mu_s"][0])
     mapping = {"bodies": {}, "joints": {}, "hinges": {}, "sites": {}, "tendons": [], "actuators": [],
                "alpha0": [], "legs": list(t.leg_labels)}
@@ -191,19 +181,52 @@ def mjcf_model(model, p, q, *, contact_radius: float | None = None, timestep: fl
     w('    <tendon width="0.001" rgba="0.8 0.1 0.1 1"/>')
     w("  </default>")
     w("  <worldbody>")
+    solref = None
     if model.ground:
-        tc, zeta = contact_solref(vals, total_mass)
-        mapping["ground_solref"] = [tc, zeta]
+        solref = contact_solref(vals, total_mass)
+        mapping["ground_solref"] = list(solref)
         w('    <light pos="0 0 3" dir="0 0 -1" directional="true"/>')
         w(f'    <geom name="ground" type="plane" size="0 0 0.05" rgba="0.8 0.85 0.9 1" contype="0" conaffinity="1"'
-          f' condim="3" friction="{_f(mu)} 0.005 0.0001" solref="{_f(tc)} {_f(zeta)}"/>')
+          f' condim="3" friction="{_f(mu)} 0.005 0.0001" solref="{_f(solref[0])} {_f(solref[1])}"/>')
 
-    def contact_sphere(node, pos, indent):
-        return (f'{indent}<geom name="{node}_contact" type="sphere" size="{_f(rc)}" pos="{_v(pos)}" '
-                f'{touch} friction="{_f(mu)} 0.005 0.0001" rgba="0.1 0.1 0.1 1"'
-                + (f' solref="{_f(mapping["ground_solref"][0])} {_f(mapping["ground_solref"][1])}"/>'
-                   if model.ground else "/>"))
+    def sphere(node, pos, indent):
+        return _contact_sphere(node, pos, indent, rc, mu, solref)
 
+    _mjcf_legs(w, mapping, model, X, vals, r, axial_inertia_scale, sphere)
+    _mjcf_bars(w, mapping, model, X, vals, r, axial_inertia_scale, sphere)
+    w("  </worldbody>")
+    _mjcf_tendons(w, mapping, model, vals)
+    _mjcf_actuators(w, mapping, model, torque_limit)
+    w("</mujoco>")
+    return "\n".join(out) + "\n", mapping
+
+
+def _check_mjcf_options(contact_radius, rc, timestep, axial_inertia_scale, integrator) -> None:
+    """Clear errors for the MJCF writer's numeric and named options."""
+    if not (rc > 0 and math.isfinite(rc)):
+        raise ValueError(f"contact_radius = {contact_radius!r} is not allowed: must be a positive length (m)")
+    if not (timestep > 0 and math.isfinite(timestep)):
+        raise ValueError(f"timestep = {timestep!r} is not allowed: must be positive (s)")
+    if not (axial_inertia_scale > 0 and math.isfinite(axial_inertia_scale)):
+        raise ValueError(f"axial_inertia_scale = {axial_inertia_scale!r} is not allowed: must be positive")
+    if integrator not in ("Euler", "RK4", "implicit", "implicitfast", "discrete"):
+        raise ValueError(f"integrator = {integrator!r} is not allowed: choose Euler, RK4, implicit, implicitfast or discrete")
+
+
+def _contact_sphere(node, pos, indent, rc, mu, solref) -> str:
+    """A ground-contact sphere of radius ``rc`` (m) at a node; ``solref`` = (time constant, damping ratio) of
+    the ground, or None without ground (the sphere then collides with nothing)."""
+    touch = 'contype="1" conaffinity="0" condim="3"' if solref is not None else 'contype="0" conaffinity="0"'
+    return (f'{indent}<geom name="{node}_contact" type="sphere" size="{_f(rc)}" pos="{_v(pos)}" '
+            f'{touch} friction="{_f(mu)} 0.005 0.0001" rgba="0.1 0.1 0.1 1"'
+            + (f' solref="{_f(solref[0])} {_f(solref[1])}"/>' if solref is not None else "/>"))
+
+
+def _mjcf_legs(w, mapping, model, X, vals, r, axial_inertia_scale, sphere) -> None:
+    """Each leg: half-bar A (free body at its end node) carrying half-bar B through the hinge with the
+    torsion spring (stiffness, spring reference α₀ − α_rest, damping) and the joint-stop range."""
+    t = model.topology
+    names = list(model.node_names)
     for k, (i, j) in enumerate(t.legs):
         Jn = model.n_end + k
         a, Jp, b = X[i], X[Jn], X[j]
@@ -227,7 +250,7 @@ def mjcf_model(model, p, q, *, contact_radius: float | None = None, timestep: fl
         w(f"      {_inertial(*mA, a)}")
         w(f'      <geom name="{ar}_bar" fromto="0 0 0 {_v(Jp - a)}"/>')
         w(f'      <site name="{names[i]}" pos="0 0 0"/>')
-        w(contact_sphere(names[i], np.zeros(3), "      "))
+        w(sphere(names[i], np.zeros(3), "      "))
         w(f'      <body name="{br}" pos="{_v(Jp - a)}">')
         w(f'        <joint name="leg{k + 1}" type="hinge" pos="0 0 0" axis="{_v(n_axis)}" stiffness="{_f(kap)}"'
           f' springref="{_f(alpha0 - ar_rest)}" damping="{_f(vals["joint_damping"][k])}" limited="true"'
@@ -235,13 +258,18 @@ def mjcf_model(model, p, q, *, contact_radius: float | None = None, timestep: fl
         w(f"        {_inertial(*mB, Jp)}")
         w(f'        <geom name="{br}_bar" fromto="0 0 0 {_v(b - Jp)}"/>')
         w(f'        <site name="{names[Jn]}" pos="0 0 0"/>')
-        w(contact_sphere(names[Jn], np.zeros(3), "        "))
+        w(sphere(names[Jn], np.zeros(3), "        "))
         w(f'        <site name="{names[j]}" pos="{_v(b - Jp)}"/>')
-        w(contact_sphere(names[j], b - Jp, "        "))
+        w(sphere(names[j], b - Jp, "        "))
         w("      </body>")
         w("    </body>")
         mapping["sites"].update({names[i]: ar, names[Jn]: br, names[j]: br})
-    for k, (i, j) in enumerate(t.bars):
+
+
+def _mjcf_bars(w, mapping, model, X, vals, r, axial_inertia_scale, sphere) -> None:
+    """Each rigid (jointless) bar: one free body with its two end sites and contact spheres."""
+    names = list(model.node_names)
+    for k, (i, j) in enumerate(model.topology.bars):
         a, b = X[i], X[j]
         bn = f"bar{k + 1}"
         mapping["bodies"][bn] = {"bar": k, "from": names[i], "to": names[j]}
@@ -253,31 +281,43 @@ def mjcf_model(model, p, q, *, contact_radius: float | None = None, timestep: fl
         w(f'      <geom name="{bn}_bar" fromto="0 0 0 {_v(b - a)}"/>')
         w(f'      <site name="{names[i]}" pos="0 0 0"/>')
         w(f'      <site name="{names[j]}" pos="{_v(b - a)}"/>')
-        w(contact_sphere(names[i], np.zeros(3), "      "))
-        w(contact_sphere(names[j], b - a, "      "))
+        w(sphere(names[i], np.zeros(3), "      "))
+        w(sphere(names[j], b - a, "      "))
         w("    </body>")
         mapping["sites"].update({names[i]: bn, names[j]: bn})
-    w("  </worldbody>")
-    if t.cables:
-        w("  <tendon>")
-        for c, (i, j) in enumerate(t.cables):
-            cname = f"c{labels[i]}-{labels[j]}"
-            mapping["tendons"].append(cname)
-            w(f'    <spatial name="{cname}" stiffness="{_f(vals["cable_stiffness"][c])}" damping='
-              f'"{_f(vals["cable_damping"][c])}" springlength="0 {_f(vals["cable_rest_length"][c])}">')
-            w(f'      <site site="{names[i]}"/>')
-            w(f'      <site site="{names[j]}"/>')
-            w("    </spatial>")
-        w("  </tendon>")
-    if t.legs:
-        w("  <actuator>")
-        for k in range(t.n_legs):
-            rng = "" if torque_limit is None else f' ctrlrange="{_f(-torque_limit)} {_f(torque_limit)}"'
-            w(f'    <motor name="u_leg{k + 1}" joint="leg{k + 1}" gear="1"{rng}/>')
-            mapping["actuators"].append(f"u_leg{k + 1}")
-        w("  </actuator>")
-    w("</mujoco>")
-    return "\n".join(out) + "\n", mapping
+
+
+def _mjcf_tendons(w, mapping, model, vals) -> None:
+    """Each cable: a spatial tendon between its two node sites, stiffness, damping and slack below the rest
+    length (``springlength="0 L0"``)."""
+    t = model.topology
+    if not t.cables:
+        return
+    names = list(model.node_names)
+    labels = t.short_node_labels
+    w("  <tendon>")
+    for c, (i, j) in enumerate(t.cables):
+        cname = f"c{labels[i]}-{labels[j]}"
+        mapping["tendons"].append(cname)
+        w(f'    <spatial name="{cname}" stiffness="{_f(vals["cable_stiffness"][c])}" damping='
+          f'"{_f(vals["cable_damping"][c])}" springlength="0 {_f(vals["cable_rest_length"][c])}">')
+        w(f'      <site site="{names[i]}"/>')
+        w(f'      <site site="{names[j]}"/>')
+        w("    </spatial>")
+    w("  </tendon>")
+
+
+def _mjcf_actuators(w, mapping, model, torque_limit) -> None:
+    """One torque motor per leg hinge (gear 1, N·m), with ``ctrlrange`` ±``torque_limit`` when given."""
+    t = model.topology
+    if not t.legs:
+        return
+    w("  <actuator>")
+    for k in range(t.n_legs):
+        rng = "" if torque_limit is None else f' ctrlrange="{_f(-torque_limit)} {_f(torque_limit)}"'
+        w(f'    <motor name="u_leg{k + 1}" joint="leg{k + 1}" gear="1"{rng}/>')
+        mapping["actuators"].append(f"u_leg{k + 1}")
+    w("  </actuator>")
 
 
 # ---------------------------------------------------------------------------------------------- states

@@ -38,7 +38,6 @@ on an open face, counts of runs at rest, not at rest and failed.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import csv
 import hashlib
 import json
@@ -54,32 +53,17 @@ from ..control.decision import StaticThresholds
 from ..io import atomic_path, jsonable, write_json_atomic
 from ..model import FIDELITIES, check_option
 from ..params import Params, preset
-from ..progress import progress_bar
 from ..scenarios.imperfect import REPORT_AMPLITUDE_M, imperfect_parameters, run_seed
 from ..scenarios.jumps import rest_state
 from ..scenarios.multijump import multi_jump
 from ..topology import DEFAULT_FACE
 from .dynamic import ground_model
-from .sweep import _default_executor
+from .executor import SerialExecutor, default_executor as _default_executor, run_tasks
 
 __all__ = ["MonteCarloSpec", "MonteCarloResult", "monte_carlo", "run_one", "SerialExecutor", "SUMMARY_KEYS"]
 
 #: Record fields summarised by median and percentiles.
 SUMMARY_KEYS = ("apex_rise_m", "distance_m", "distance_landing_m", "flight_time_s", "clearance_m")
-
-
-class SerialExecutor(cf.Executor):
-    """An executor that runs each task at ``submit`` in the calling process (for debugging and as the
-    reference of the executor-independence test)."""
-
-    def submit(self, fn, /, *args, **kwargs):
-        """Run ``fn(*args, **kwargs)`` now and return a completed future holding its result or exception."""
-        fut = cf.Future()
-        try:
-            fut.set_result(fn(*args, **kwargs))
-        except BaseException as exc:  # noqa: BLE001 - delivered through the future, like any executor
-            fut.set_exception(exc)
-        return fut
 
 
 @dataclass(frozen=True)
@@ -291,27 +275,20 @@ def monte_carlo(spec: MonteCarloSpec | None = None, n: int = 100, *, seed: int =
         ground_model(spec.fidelity)  # forked workers inherit the built model (and its loaded library)
         executor = _default_executor(max_workers)
     t0 = time.perf_counter()
-    n_err = sum(1 for r in records if r is not None and r.get("error"))
+
+    def keep(i, rec):
+        records[i] = rec
+        if outp is not None:
+            write_json_atomic(_run_path(outp, i), {**rec, "spec_key": key})
+
     try:
-        with progress_bar(n, "monte-carlo", enabled=progress, unit="jumps") as bar:
-            bar.update(n - len(todo))
-            futs = {executor.submit(run_one, spec, seed, i): i for i in todo}
-            for fut in cf.as_completed(futs):
-                i = futs[fut]
-                try:
-                    rec = fut.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker died
-                    rec = {"index": i, "seed": seed, "error": f"{type(exc).__name__}: {exc}"}
-                records[i] = rec
-                if outp is not None:
-                    write_json_atomic(_run_path(outp, i), {**rec, "spec_key": key})
-                if rec.get("error"):
-                    n_err += 1
-                    bar.set_postfix(errors=n_err, refresh=False)
-                bar.update(1)
+        run_tasks(executor, {i: (run_one, spec, seed, i) for i in todo}, label="monte-carlo", unit="jumps",
+                  progress=progress, total=n, already_done=n - len(todo), on_record=keep,
+                  error_record=lambda i, exc: {"index": i, "seed": seed, "error": f"{type(exc).__name__}: {exc}"})
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
+    n_err = sum(1 for r in records if r is not None and r.get("error"))
     wall = time.perf_counter() - t0
     info = {"wall_time_s": wall, "n_run_now": len(todo), "n_reused": n - len(todo), "n_errors": n_err,
             "executor": type(executor).__name__ if executor is not None else None,

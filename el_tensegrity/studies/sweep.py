@@ -25,10 +25,8 @@ every grid point (``params = base.replace(field=value, ...)``) and returns a :cl
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import csv
 import json
-import multiprocessing as mp
 import os
 import time
 from dataclasses import dataclass, field
@@ -40,10 +38,10 @@ import numpy as np
 from ..io import atomic_path, jsonable as _jsonable
 from ..model import FIDELITIES, check_option
 from ..params import FIELD_RULES, ParameterError, Params, preset
-from ..progress import progress_bar
 from ..sim.limits import current_limits
 from ..statics import StaticsError, check_bc, formfind, get_solver, resolve_face
 from ..topology import Topology, icosahedron
+from .executor import default_executor, run_tasks
 
 __all__ = ["FormFindSpec", "SweepResult", "sweep", "parse_values", "DEFAULT_METRICS", "MAX_AXIS_VALUES",
            "MAX_POINTS"]
@@ -303,10 +301,7 @@ class SweepResult:
         return files
 
 
-def _default_executor(max_workers: int):
-    methods = mp.get_all_start_methods()
-    ctx = mp.get_context("fork") if "fork" in methods else None
-    return cf.ProcessPoolExecutor(max_workers=max_workers, mp_context=ctx)
+_default_executor = default_executor  # the name other modules imported before executor.py
 
 
 def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | None = None, executor=None,
@@ -343,34 +338,18 @@ def sweep(fn_or_spec, grid: Mapping[str, Sequence[float]], *, base: Params | Non
             fn.warm()  # forked workers inherit the built solver
         executor = _default_executor(max_workers)
     t0 = time.perf_counter()
-    records: list = [None] * len(points)
-    n_err = 0
     limits = current_limits()
     timeout = None if limits.deadline is None else max(limits.remaining_s(), 0.0)
     timed_out = False
     try:
-        with progress_bar(len(points), label, enabled=progress, unit="points") as bar:
-            futs = {executor.submit(_evaluate_point, fn, p): i for i, p in enumerate(params)}
-            try:
-                done = cf.as_completed(futs, timeout=timeout)
-                for fut in done:
-                    i = futs[fut]
-                    try:
-                        rec = fut.result()
-                    except Exception as exc:  # noqa: BLE001 - e.g. a worker died
-                        rec = {"error": f"{type(exc).__name__}: {exc}"}
-                    records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
-                    if rec.get("error"):
-                        n_err += 1
-                        bar.set_postfix(errors=n_err, refresh=False)
-                    bar.update(1)
-            except cf.TimeoutError:  # the wall-clock limit of the enclosing run_limits block
-                timed_out = True
-                for fut in futs:
-                    fut.cancel()
+        done, n_err, timed_out = run_tasks(executor, {i: (_evaluate_point, fn, p) for i, p in enumerate(params)},
+                                           label=label, unit="points", progress=progress, timeout=timeout)
     finally:
         if own:  # at the deadline, points still running in a worker finish in the background (one solve)
             executor.shutdown(wait=not timed_out, cancel_futures=True)
+    records: list = [None] * len(points)
+    for i, rec in done.items():
+        records[i] = {**{nm: _value(v) for nm, v in zip(names, points[i])}, **rec}
     n_not_run = 0
     for i, r in enumerate(records):
         if r is None:
