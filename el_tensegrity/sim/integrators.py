@@ -57,7 +57,10 @@ model needs first derivatives only).  Measured accuracy: ``docs/simulation.md`` 
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
+import os
 import threading
 from dataclasses import dataclass, replace
 from typing import Sequence
@@ -71,7 +74,8 @@ from ..model import DISSIPATION_TERMS
 from ._cache import cached
 
 __all__ = ["integrator", "IntegratorOptions", "ACCURACY", "IntervalIntegrator", "interval_integrator", "output_fractions",
-           "model_functions_for", "METHODS", "LINEAR_SOLVERS", "MODES", "SENSITIVITY_DERIVATIVES"]
+           "model_functions_for", "METHODS", "LINEAR_SOLVERS", "MODES", "SENSITIVITY_DERIVATIVES", "BACKENDS",
+           "resolve_backend", "use_backend"]
 
 MODES = ("compiled", "interpreted")
 #: method → (CasADi plugin, plugin options).  ``adams`` uses functional iteration: for smooth, non-stiff,
@@ -87,6 +91,27 @@ LINEAR_SOLVERS = tuple(n for n in ("csparse", "qr", "lapacklu", "lapackqr", "ldl
 #: Derivatives compiled with ``ode_power``: the Jacobian (Newton matrix) and one forward and one reverse
 #: directional derivative (forward / adjoint sensitivities).  One library serves simulation and optimisation.
 SENSITIVITY_DERIVATIVES = ("jac", "fwd", "adj")
+#: Integrator backends: ``"casadi"`` (CasADi's ``idas`` / ``cvodes`` plugins), ``"sundials"`` (the C SUNDIALS
+#: IDAS backend, :mod:`el_tensegrity.sim.sundials_backend`: numeric knot intervals, method ``"idas"``,
+#: compiled mode), ``"auto"`` (the C backend where it is available and applies, else CasADi).
+BACKENDS = ("casadi", "sundials", "auto")
+#: The backend of an ``IntegratorOptions()`` that names none: :func:`use_backend`'s inside its block, else
+#: ``$EL_TENSEGRITY_BACKEND``, else ``"casadi"``.
+DEFAULT_BACKEND_ENV = "EL_TENSEGRITY_BACKEND"
+_DEFAULT_BACKEND: contextvars.ContextVar = contextvars.ContextVar("el_tensegrity_backend", default=None)
+
+
+@contextlib.contextmanager
+def use_backend(backend: str):
+    """Inside the block (this thread / context), ``IntegratorOptions()`` without a ``backend`` — e.g. the
+    ones :func:`~el_tensegrity.sim.simulate` builds — take ``backend`` (one of :data:`BACKENDS`)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend = {backend!r} is not allowed: choose one of {BACKENDS}")
+    token = _DEFAULT_BACKEND.set(backend)
+    try:
+        yield
+    finally:
+        _DEFAULT_BACKEND.reset(token)
 
 
 # ---------------------------------------------------------------------------------------------- options
@@ -120,6 +145,12 @@ class IntegratorOptions:
     error norm is then exactly the per-component one, for every method and for the forward and adjoint
     sensitivities (CasADi's ``abstolv`` covers the states only, not their sensitivities).  ``max_step`` bounds the step
     as a fraction of a knot interval (None: unbounded); ``max_num_steps`` bounds the steps per interval.
+    ``backend`` (:data:`BACKENDS`): ``"casadi"``, ``"sundials"`` (the C SUNDIALS IDAS backend,
+    :mod:`~el_tensegrity.sim.sundials_backend`, with ``sundials_linear_solver`` ``"schur"`` or ``"dense"``)
+    or ``"auto"``; None takes :func:`use_backend`'s choice, else ``$EL_TENSEGRITY_BACKEND``, else
+    ``"casadi"`` — the way to choose it for :func:`~el_tensegrity.sim.simulate`, which builds its options
+    itself.  :func:`resolve_backend` says
+    which one a knot interval runs on.
     """
 
     mode: str = "compiled"
@@ -132,8 +163,20 @@ class IntegratorOptions:
     power_states: bool = True
     accuracy: str = "default"
     jacobian: str = "structured"
+    backend: str | None = None
+    sundials_linear_solver: str = "schur"
 
     def __post_init__(self):
+        if self.backend is None:  # the default (simulate() builds its options without a backend)
+            env = _DEFAULT_BACKEND.get() or os.environ.get(DEFAULT_BACKEND_ENV) or "casadi"
+            if env not in BACKENDS:
+                raise ValueError(f"${DEFAULT_BACKEND_ENV} = {env!r} is not allowed: choose one of {BACKENDS}")
+            object.__setattr__(self, "backend", env)
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend = {self.backend!r} is not allowed: choose one of {BACKENDS}")
+        if self.sundials_linear_solver not in ("schur", "dense"):
+            raise ValueError(f"sundials_linear_solver = {self.sundials_linear_solver!r} is not allowed: choose "
+                             f"'schur' or 'dense'")
         if self.mode not in MODES:
             raise ValueError(f"mode = {self.mode!r} is not allowed: choose 'compiled' or 'interpreted'")
         if self.method not in METHODS:
@@ -319,7 +362,7 @@ class IntervalIntegrator:
         else:
             r = self.function(x0=x / s, p=par)
             X, E = r["xf"].full().T * s[None, :], e[None, :] + r["qf"].full().T
-        self._last.stats = dict(self.function.stats())
+        self._last.stats = {**self.function.stats(), "backend": "casadi"}
         return X, E
 
     @property
@@ -345,13 +388,47 @@ def _hats(knots, tau):
     return ca.vertcat(*out)
 
 
+def resolve_backend(options: IntegratorOptions, knots=None) -> str:
+    """``"casadi"`` or ``"sundials"``: the backend a knot interval with ``options`` runs on.  ``"auto"``
+    takes the C backend when it applies (method ``"idas"``, compiled mode, a torque linear in the interval)
+    and builds and loads here (:func:`~el_tensegrity.sim.sundials_backend.available`); an explicit
+    ``"sundials"`` that does not apply raises ``ValueError``, one that is not available
+    :class:`~el_tensegrity.sim.sundials_backend.SundialsUnavailable` (an ``ImportError``) with the reason."""
+    if options.backend == "casadi":
+        return "casadi"
+    why = ("method = %r (the C backend is IDAS only)" % options.method if options.method != "idas" else
+           "mode = 'interpreted' (the C backend loads the compiled model)" if options.mode != "compiled" else
+           "knots inside the interval (the C backend takes a torque linear in the interval)" if knots is not None
+           else None)
+    if options.backend == "auto":
+        if why:
+            return "casadi"
+        from .sundials_backend import available
+
+        return "sundials" if available()[0] else "casadi"
+    if why:
+        raise ValueError(f"backend = 'sundials' is not allowed with {why}: use backend 'casadi' or 'auto'")
+    from .sundials_backend import require
+
+    require()  # raises SundialsUnavailable with the reason
+    return "sundials"
+
+
 def interval_integrator(model, taus: Sequence[float] = (1.0,), options: IntegratorOptions | None = None,
                         *, progress: bool = True, knots=None, **option_kw) -> IntervalIntegrator:
     """The cached :class:`IntervalIntegrator` of ``model`` for the τ-grid ``taus`` and ``options``
-    (``knots``: the torque piecewise linear over these fractions of the interval instead of linear)."""
+    (``knots``: the torque piecewise linear over these fractions of the interval instead of linear); with
+    the ``"sundials"`` backend (:func:`resolve_backend`) a
+    :class:`~el_tensegrity.sim.sundials_backend.SundialsIntervalIntegrator` with the same interface."""
     opt = _options(options, option_kw)
     taus = tuple(float(t) for t in taus)
     knots = None if knots is None else tuple(float(k) for k in knots)
+    opt = replace(opt, backend=resolve_backend(opt, knots))
+    if opt.backend == "sundials":
+        from .sundials_backend import SundialsIntervalIntegrator
+
+        return cached(model, ("interval", taus, opt, knots), lambda: SundialsIntervalIntegrator(model, taus, opt, progress))
+    opt = replace(opt, sundials_linear_solver="schur")  # one CasADi integrator whatever the C option says
     return cached(model, ("interval", taus, opt, knots),
                   lambda: IntervalIntegrator(model, taus, opt, progress, knots))
 
