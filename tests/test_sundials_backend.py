@@ -207,3 +207,21 @@ def test_standard_jump_apex_within_half_a_percent_of_the_reference(optimal):
     for k in ("apex_com_height_m", "clearance_m", "flight_time_s"):
         assert fast[k] == pytest.approx(ref[k], rel=5e-3), k
     assert res.power_balance_relative < 1e-4
+
+
+@needs_sundials
+def test_wall_clock_limit_ends_a_c_call(leg, optimal):
+    """The C call cannot be interrupted by the alarm: it ends itself at the run's deadline, and simulate
+    reports WallClockExceeded (the run bounds of sim.limits) instead of running the interval to its end."""
+    import time
+
+    from el_tensegrity.sim.limits import WallClockExceeded
+
+    m = leg
+    pv, x0 = _start(m, optimal, 0.004)
+    t0 = time.perf_counter()
+    with use_backend("sundials"), pytest.raises(WallClockExceeded):
+        # reference accuracy over 5 s in one C call: 24 776 steps, 1.2 s without the limit (measured)
+        simulate(m, pv, x0, np.full(m.nu, 0.5), (0.0, 5.0), accuracy="reference", max_chunk=5.0, dt_out=0.5,
+                 max_wall_s=0.3, max_steps_per_second=1e9)
+    assert time.perf_counter() - t0 < 1.0  # ended near the deadline, not after the whole call

@@ -48,6 +48,7 @@ from typing import Sequence
 import numpy as np
 
 from ..model import DISSIPATION_TERMS
+from .limits import current_limits
 
 __all__ = ["available", "require", "SundialsIntervalIntegrator", "SundialsUnavailable", "LINEAR_SOLVERS", "library_path"]
 
@@ -57,6 +58,12 @@ LINEAR_SOLVERS = ("dense", "schur")
 FLAGS = ("-O2", "-shared", "-fPIC")
 LIBS = ("-lsundials_idas", "-lsundials_nvecserial", "-lsundials_sunlinsoldense", "-lsundials_sunmatrixdense",
         "-ldl", "-lm")
+#: IDAS's maximum BDF order (its default; 4 / 3 / 2 cost 7 / 20 / 79 % more steps on the standard jump)
+MAX_ORDER = 5
+#: IDAS's ``dcj`` (``IDASetDeltaCjLSetup``): a new Newton matrix when ``cj`` changed by more than this
+#: fraction (0: IDAS's default 0.25; 0.5 measured on the 0.5 s ramp: 85 instead of 111 setups, 1 054
+#: instead of 991 steps, no faster)
+DELTA_CJ = 0.0
 #: stats keys of the C call, in the order of its ``stats`` array (CasADi's IDAS names where it has them)
 _STATS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails", "njevals", "qlast")
 
@@ -169,9 +176,9 @@ def require() -> ctypes.CDLL:
     d, i, l_, p = ctypes.c_double, ctypes.c_int, ctypes.c_long, ctypes.c_void_p
     dp, cp = ctypes.POINTER(ctypes.c_double), ctypes.c_char_p
     dll.eb_new.restype = p
-    dll.eb_new.argtypes = [cp, cp, cp, i, i, i, i, i, i, i, i, i, d, dp, l_, i, ctypes.c_char_p]
+    dll.eb_new.argtypes = [cp, cp, cp, i, i, i, i, i, i, i, i, i, d, dp, l_, i, d, ctypes.c_char_p]
     dll.eb_run.restype = i
-    dll.eb_run.argtypes = [p, dp, dp, dp, dp, d, i, dp, d, dp, dp, dp]
+    dll.eb_run.argtypes = [p, dp, dp, dp, dp, d, i, dp, d, d, dp, dp, dp]
     dll.eb_free.restype = None
     dll.eb_free.argtypes = [p]
     dll.eb_message.restype = cp
@@ -237,7 +244,8 @@ class SundialsIntervalIntegrator:
         h = dll.eb_new(str(Path(man["path"]) / man["library"]).encode(), b"ode_power", b"jac_ode_power",
                        names_out.index("jac_xdot_x"), names_out.index("jac_power_x"), self.nx, self.nq, self.nu,
                        self.n_p, self.n_pow, int(options.power_states), LINEAR_SOLVERS.index(self.linear_solver),
-                       float(rtol), _ptr(av), int(options.max_num_steps), 5, err)
+                       float(rtol), _ptr(av), int(options.max_num_steps), MAX_ORDER,
+                       DELTA_CJ, err)
         if not h:
             raise SundialsUnavailable(f"the C SUNDIALS backend could not set up the model: {err.value.decode()}")
         self._h, self._dll = h, dll
@@ -266,9 +274,12 @@ class SundialsIntervalIntegrator:
         outq = np.zeros((n, self.n_pow))
         st = np.zeros(len(_STATS))
         max_step = 0.0 if self.options.max_step is None else self.options.max_step * h
+        # the run's wall-clock limit (sim.limits): the C call cannot be interrupted by the alarm, so it ends
+        # itself at the deadline (time.monotonic() is CLOCK_MONOTONIC) with a failure the caller reports
+        deadline = current_limits().deadline or 0.0
         with self._call_lock:
             flag = self._dll.eb_run(self._h, _ptr(y0), _ptr(p), _ptr(ua), _ptr(ub), h, n, _ptr(t_out), max_step,
-                                    _ptr(out), _ptr(outq), _ptr(st))
+                                    deadline, _ptr(out), _ptr(outq), _ptr(st))
             msg = self._dll.eb_message(self._h).decode(errors="replace") if flag else ""
         if flag:
             raise RuntimeError(f"IDAS (C SUNDIALS backend) failed: {msg}")

@@ -28,6 +28,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include <idas/idas.h>
 #include <nvector/nvector_serial.h>
@@ -136,7 +137,8 @@ static void sp_read(const casadi_int *sp, Sp *S) {
 /* ------------------------------------------------------------------ the solver object */
 typedef struct {
   int nx, nq, nu, np, npow, ny, power_states, linsol, maxord;
-  double rtol, max_step, T;
+  double rtol, max_step, T, dcj, deadline;
+  int deadline_hit;
   long max_steps;
   void *lib;
   Fn rhs, jac;
@@ -179,8 +181,18 @@ static int eval_rhs(Solver *S, double t, const double *x) {
   return 0;
 }
 
+static double monotonic(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts); /* the clock of Python's time.monotonic() on Linux */
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
 static int resfn(realtype t, N_Vector yy, N_Vector yp, N_Vector rr, void *ud) {
   Solver *S = ud;
+  if (S->deadline > 0 && monotonic() > S->deadline) { /* the run's wall-clock limit: unrecoverable */
+    S->deadline_hit = 1;
+    return -1;
+  }
   const double *y = N_VGetArrayPointer(yy), *ypd = N_VGetArrayPointer(yp);
   double *r = N_VGetArrayPointer(rr);
   int flag = eval_rhs(S, t, y);
@@ -334,11 +346,13 @@ static int schur_solve(SUNLinearSolver LS, SUNMatrix A, N_Vector xv, N_Vector bv
     x[i] = r[i];
     x[n + i] = c->cj * r[i] - b[i];
   }
-  for (int i = nx; i < ny; i++) { /* power rows: cj de + J_ex dx = b_e */
-    double s = b[i];
-    for (int j = 0; j < nx; j++) s -= JE(i, j) * x[j];
-    x[i] = s / c->cj;
+  for (int i = nx; i < ny; i++) x[i] = b[i]; /* power rows: cj de + J_ex dx = b_e (column by column) */
+  for (int j = 0; j < nx; j++) {
+    double xj = x[j];
+    if (xj != 0)
+      for (int i = nx; i < ny; i++) x[i] -= JE(i, j) * xj;
   }
+  for (int i = nx; i < ny; i++) x[i] /= c->cj;
   return 0;
 }
 #undef JE
@@ -381,7 +395,7 @@ void eb_free(void *h);
  * or, without power_states, nx values.  linsol 0 dense, 1 schur.  Returns NULL with err filled on failure. */
 void *eb_new(const char *libpath, const char *rhs_name, const char *jac_name, int jx_out, int jp_out, int nx, int nq,
              int nu, int np, int npow, int power_states, int linsol, double rtol, const double *atol, long max_steps,
-             int maxord, char *err) {
+             int maxord, double dcj, char *err) {
   Solver *S = calloc(1, sizeof(Solver));
   S->nx = nx;
   S->nq = nq;
@@ -394,6 +408,7 @@ void *eb_new(const char *libpath, const char *rhs_name, const char *jac_name, in
   S->rtol = rtol;
   S->max_steps = max_steps;
   S->maxord = maxord;
+  S->dcj = dcj;
   S->jx_out = jx_out;
   S->jp_out = jp_out;
   S->lib = dlopen(libpath, RTLD_NOW | RTLD_LOCAL);
@@ -501,13 +516,16 @@ static int fail(Solver *S, int flag, double t, const char *what) {
 /* Integrate one interval: y0 (ny values), p (np), torque ua -> ub (nu each) over T s, outputs at the n_out
  * times t_out (increasing in (0, T], the last = T) into out (n_out x ny, row major: states then, with
  * power_states, the power integrals) and, without power_states, the quadratures from 0 into outq
- * (n_out x npow).  max_step: the largest step in s (0: unbounded).  stats (8): steps, residual evaluations,
+ * (n_out x npow).  max_step: the largest step in s (0: unbounded); deadline: a CLOCK_MONOTONIC time (s) at
+ * which the call ends with a residual failure (0: none).  stats (8): steps, residual evaluations,
  * linear-solver setups, error-test failures, Newton iterations, Newton convergence failures, Jacobian
  * evaluations, last order.  Returns 0, or an IDAS flag (< 0) with eb_message(h) saying where and why. */
 int eb_run(void *h, const double *y0, const double *p, const double *ua, const double *ub, double T, int n_out,
-           const double *t_out, double max_step, double *out, double *outq, double *stats) {
+           const double *t_out, double max_step, double deadline, double *out, double *outq, double *stats) {
   Solver *S = h;
   S->msg[0] = S->idas_msg[0] = 0;
+  S->deadline = deadline;
+  S->deadline_hit = 0;
   S->T = T;
   S->jac_error = 0;
   memcpy(S->p, p, S->np * sizeof(double));
@@ -529,6 +547,7 @@ int eb_run(void *h, const double *y0, const double *p, const double *ua, const d
     IDASetJacFn(S->mem, jacfn);
     IDASetMaxNumSteps(S->mem, S->max_steps);
     if (S->maxord > 0) IDASetMaxOrd(S->mem, S->maxord);
+    if (S->dcj > 0) IDASetDeltaCjLSetup(S->mem, S->dcj);
     if (!S->power_states && S->npow > 0) {
       if ((flag = IDAQuadInit(S->mem, rhsQ, S->yQ))) return fail(S, flag, 0.0, "IDAQuadInit");
       IDASetQuadErrCon(S->mem, SUNFALSE);
@@ -546,8 +565,9 @@ int eb_run(void *h, const double *y0, const double *p, const double *ua, const d
     if (flag < 0) {
       double tc = tret;
       IDAGetCurrentTime(S->mem, &tc);
-      return fail(S, flag, tc, S->jac_error ? "the Newton matrix lost the structure q' = v the Schur solver needs"
-                                            : "the integration failed");
+      return fail(S, flag, tc, S->deadline_hit ? "the wall-clock deadline of the run passed"
+                               : S->jac_error ? "the Newton matrix lost the structure q' = v the Schur solver needs"
+                                              : "the integration failed");
     }
     for (int i = 0; i < S->ny; i++)
       if (!isfinite(y[i])) return fail(S, IDA_RES_FAIL, tret, "the state became non-finite");
