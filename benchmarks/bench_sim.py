@@ -23,6 +23,10 @@ Figures (JSON lines via ``benchmarks/run.py``; medians; ``ratio`` = baseline ÷ 
   1e-12; full mode only).
 * ``release_jump_wall_s`` — from rest with 50 N·m held (static, form finding), release at t = 0, to 0.5 s
   after touch-down; baseline the legacy path; target 0.15 s; apex error vs the reference likewise.
+* ``jump_wall_s[sundials]``, ``release_jump_wall_s[sundials]`` — the same two jumps, default path, on the
+  optional C SUNDIALS IDAS backend (``use_backend("sundials")``; only when it is available); baseline the
+  default path just timed (``baseline_backend`` says which backend that was); the same targets;
+  ``apex_rel_err`` (and clearance, flight time) vs the same reference run (full mode).
 * ``push_off_ivp_s`` — release → take-off + 5 ms (legacy tolerances) through compiled IDAS; baseline
   ``scipy.integrate.solve_ivp`` (LSODA) on the NumPy oracle at the same tolerances from the same state,
   timed over the first 10 ms and extrapolated (it is ~3000× slower); the largest state difference after
@@ -117,6 +121,11 @@ def run(quick: bool) -> list[dict]:
         res[key] = release_jump(m, pv, stop_at="touch-down", stop_delay=0.5, **kw)
 
     rest_state(m, pv, torque=par.motor_torque_Nm)  # the held rest state: cached before the release timings
+    from el_tensegrity.sim import sundials_backend
+    from el_tensegrity.sim.integrators import IntegratorOptions, resolve_backend, use_backend
+
+    c_ok = sundials_backend.available()[0]
+    default_be = resolve_backend(IntegratorOptions())
     for name, fn, target in (("jump_wall_s", jump, 0.35), ("release_jump_wall_s", rel, 0.15)):
         t_fast = _median(lambda: fn("fast", **fast_kw), 1 if quick else 3)
         t_leg = _median(lambda: fn("legacy", **legacy_kw), 1 if quick else 3)
@@ -134,6 +143,21 @@ def run(quick: bool) -> list[dict]:
                 if mf.get(k) is not None and res["ref"][1].get(k):
                     row[f"{k[:-2]}_rel_err"] = mf[k] / res["ref"][1][k] - 1
         out.append(row)
+        if c_ok:  # the same jump on the C SUNDIALS backend; baseline the default path just timed
+            with use_backend("sundials"):
+                t_c = _median(lambda: fn("c", **fast_kw), 1 if quick else 3)
+            mc = res["c"][1]
+            crow = {"name": f"{name}[sundials]", "value": t_c, "unit": "s", "baseline": t_fast,
+                    "ratio": t_fast / t_c, "target": target, "backend": "sundials", "baseline_backend": default_be,
+                    "n_steps": mc["n_steps"], "apex_com_height_m": mc["apex_com_height_m"],
+                    "baseline_apex_com_height_m": mf["apex_com_height_m"]}
+            if not quick:
+                crow["apex_rel_err"] = mc["apex_com_height_m"] / a_ref - 1
+                crow["reference_backend"] = default_be
+                for k in ("clearance_m", "flight_time_s"):
+                    if mc.get(k) is not None and res["ref"][1].get(k):
+                        crow[f"{k[:-2]}_rel_err"] = mc[k] / res["ref"][1][k] - 1
+            out.append(crow)
 
     # ------------------------------------------------------------------ push_off_ivp_s: ours vs solve_ivp
     # After take-off only gravity acts on the COM, so the apex is exactly z + vz²/(2g) of the take-off state:

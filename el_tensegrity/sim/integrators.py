@@ -44,7 +44,10 @@ forward and adjoint sensitivities need; ``"interpreted"``: the SX Function inlin
 ``method`` (``"idas"``; ``"bdf"`` and ``"adams"`` through CVODES), ``rtol``, ``atol``, ``linear_solver``,
 ``max_num_steps``, ``max_step`` (fraction of a knot interval) and ``power_states`` (the power quadratures
 as states inside IDAS's error test — the default, which the simulator has always used — or as IDAS
-quadratures outside it).
+quadratures outside it) and ``backend`` (``"casadi"``; ``"sundials"``: the optional C SUNDIALS IDAS backend
+of :mod:`~el_tensegrity.sim.sundials_backend` for the numeric knot intervals :func:`simulate` runs —
+the symbolic Functions of :func:`integrator` always chain CasADi's IDAS; ``"auto"``: the C one where
+available).
 
 Caching: every Function is built once per model and options and kept in the simulation layer's one cache
 (:mod:`el_tensegrity.sim._cache`, a ``WeakKeyDictionary`` on the model: entries die with the model).
