@@ -102,7 +102,7 @@ def library(m, extra: dict, names=("ode_power",), progress: bool = True) -> tupl
 def driver() -> Path:
     """Build ``benchmarks/c/idas_diag.c`` (once per source version) and return the executable."""
     DATA.mkdir(parents=True, exist_ok=True)
-    src = DRIVER_SRC.read_bytes()
+    src = DRIVER_SRC.read_bytes() + (HERE.parent / "el_tensegrity" / "sim" / "_sundials" / "schur.h").read_bytes()
     exe = DATA / f"idas_diag_{hashlib.sha1(src).hexdigest()[:10]}"
     if not exe.is_file():
         cc = shutil.which(os.environ.get("CC", "gcc"))

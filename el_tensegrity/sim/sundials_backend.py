@@ -3,7 +3,7 @@ r"""The optional C SUNDIALS IDAS backend of the integrator layer (``IntegratorOp
 The same knot interval as :class:`~el_tensegrity.sim.integrators.IntervalIntegrator` — ``x' = F(x, u, p)``
 and the power quadratures ``e' = P(x, u, p)`` over ``t ∈ [0, h]`` with the torque linear ``u_a → u_b``,
 outputs at the fractions ``taus`` of ``h`` — integrated by SUNDIALS IDAS called directly from C
-(``_sundials/idas_backend.c``) on the same compiled ``ode_power`` and ``jac_ode_power`` (loaded with
+(``_sundials/idas_backend.c`` with ``_sundials/schur.h``) on the same compiled ``ode_power`` and ``jac_ode_power`` (loaded with
 ``dlopen`` from the content-hash cached model library) instead of through CasADi's ``idas`` plugin.  What
 it does differently (the levers of docs/performance.md, section 6):
 
@@ -53,6 +53,7 @@ from .limits import current_limits
 __all__ = ["available", "require", "SundialsIntervalIntegrator", "SundialsUnavailable", "LINEAR_SOLVERS", "library_path"]
 
 SOURCE = Path(__file__).resolve().parent / "_sundials" / "idas_backend.c"
+HEADERS = (SOURCE.parent / "schur.h",)  # included by SOURCE: part of the content hash
 #: linear solvers of the C backend (index = the C code's ``linsol``)
 LINEAR_SOLVERS = ("dense", "schur")
 FLAGS = ("-O2", "-shared", "-fPIC")
@@ -133,7 +134,7 @@ def _build() -> Path:
     if not version.startswith("6."):
         raise SundialsUnavailable(f"SUNDIALS {version} found in {inc}: the C backend is written for the 6.x API")
     cc, cc_ver = _compiler()
-    src = SOURCE.read_bytes()
+    src = SOURCE.read_bytes() + b"".join(h.read_bytes() for h in HEADERS)
     cmd_tail = [*FLAGS, f"-I{inc}", f"-L{libdir}", f"-Wl,-rpath,{libdir}"]
     key = hashlib.sha256(b"\0".join([src, " ".join(cmd_tail + list(LIBS)).encode(), version.encode(),
                                      cc_ver.encode()])).hexdigest()[:20]
