@@ -225,3 +225,17 @@ def test_wall_clock_limit_ends_a_c_call(leg, optimal):
         simulate(m, pv, x0, np.full(m.nu, 0.5), (0.0, 5.0), accuracy="reference", max_chunk=5.0, dt_out=0.5,
                  max_wall_s=0.3, max_steps_per_second=1e9)
     assert time.perf_counter() - t0 < 1.0  # ended near the deadline, not after the whole call
+
+
+@needs_sundials
+def test_auto_falls_back_when_the_model_library_is_not_in_the_cache(leg, monkeypatch):
+    """A private build of the model library (cache not writable) cannot be found by the C code: "auto"
+    then runs CasADi's IDAS, an explicit "sundials" says why."""
+    import el_tensegrity.codegen.cache as cache
+
+    monkeypatch.setattr(cache, "cache_entry", lambda *a, **k: None)
+    taus = (0.37, 1.0)  # a grid no other test has cached
+    I = interval_integrator(leg, taus, IntegratorOptions(backend="auto"))
+    assert type(I).__name__ == "IntervalIntegrator"
+    with pytest.raises(sb.SundialsUnavailable, match="not in the cache"):
+        interval_integrator(leg, taus, IntegratorOptions(backend="sundials"))

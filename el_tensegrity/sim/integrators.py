@@ -426,11 +426,18 @@ def interval_integrator(model, taus: Sequence[float] = (1.0,), options: Integrat
     opt = _options(options, option_kw)
     taus = tuple(float(t) for t in taus)
     knots = None if knots is None else tuple(float(k) for k in knots)
+    auto = opt.backend == "auto"
     opt = replace(opt, backend=resolve_backend(opt, knots))
     if opt.backend == "sundials":
-        from .sundials_backend import SundialsIntervalIntegrator
+        from .sundials_backend import SundialsIntervalIntegrator, SundialsUnavailable
 
-        return cached(model, ("interval", taus, opt, knots), lambda: SundialsIntervalIntegrator(model, taus, opt, progress))
+        try:
+            return cached(model, ("interval", taus, opt, knots),
+                          lambda: SundialsIntervalIntegrator(model, taus, opt, progress))
+        except SundialsUnavailable:  # e.g. the model library is a private build the C code cannot find
+            if not auto:
+                raise
+        opt = replace(opt, backend="casadi")
     opt = replace(opt, sundials_linear_solver="schur")  # one CasADi integrator whatever the C option says
     return cached(model, ("interval", taus, opt, knots),
                   lambda: IntervalIntegrator(model, taus, opt, progress, knots))
