@@ -46,8 +46,8 @@ forward and adjoint sensitivities need; ``"interpreted"``: the SX Function inlin
 as states inside IDAS's error test — the default, which the simulator has always used — or as IDAS
 quadratures outside it) and ``backend`` (``"casadi"``; ``"sundials"``: the optional C SUNDIALS IDAS backend
 of :mod:`~el_tensegrity.sim.sundials_backend` for the numeric knot intervals :func:`simulate` runs —
-the symbolic Functions of :func:`integrator` always chain CasADi's IDAS; ``"auto"``: the C one where
-available).
+the symbolic Functions of :func:`integrator` always chain CasADi's IDAS; ``"auto"``, the default: the C
+one where available).
 
 Caching: every Function is built once per model and options and kept in the simulation layer's one cache
 (:mod:`el_tensegrity.sim._cache`, a ``WeakKeyDictionary`` on the model: entries die with the model).
@@ -99,7 +99,8 @@ SENSITIVITY_DERIVATIVES = ("jac", "fwd", "adj")
 #: compiled mode), ``"auto"`` (the C backend where it is available and applies, else CasADi).
 BACKENDS = ("casadi", "sundials", "auto")
 #: The backend of an ``IntegratorOptions()`` that names none: :func:`use_backend`'s inside its block, else
-#: ``$EL_TENSEGRITY_BACKEND``, else ``"casadi"``.
+#: ``$EL_TENSEGRITY_BACKEND``, else ``"auto"`` (the C backend agrees with CasADi's IDAS to the integration
+#: tolerance and integrates the standard jump ≈ 1.9× faster: docs/performance.md, section 6).
 DEFAULT_BACKEND_ENV = "EL_TENSEGRITY_BACKEND"
 _DEFAULT_BACKEND: contextvars.ContextVar = contextvars.ContextVar("el_tensegrity_backend", default=None)
 
@@ -151,7 +152,7 @@ class IntegratorOptions:
     ``backend`` (:data:`BACKENDS`): ``"casadi"``, ``"sundials"`` (the C SUNDIALS IDAS backend,
     :mod:`~el_tensegrity.sim.sundials_backend`, with ``sundials_linear_solver`` ``"schur"`` or ``"dense"``)
     or ``"auto"``; None takes :func:`use_backend`'s choice, else ``$EL_TENSEGRITY_BACKEND``, else
-    ``"casadi"`` — the way to choose it for :func:`~el_tensegrity.sim.simulate`, which builds its options
+    ``"auto"`` — the way to choose it for :func:`~el_tensegrity.sim.simulate`, which builds its options
     itself.  :func:`resolve_backend` says
     which one a knot interval runs on.
     """
@@ -171,7 +172,7 @@ class IntegratorOptions:
 
     def __post_init__(self):
         if self.backend is None:  # the default (simulate() builds its options without a backend)
-            env = _DEFAULT_BACKEND.get() or os.environ.get(DEFAULT_BACKEND_ENV) or "casadi"
+            env = _DEFAULT_BACKEND.get() or os.environ.get(DEFAULT_BACKEND_ENV) or "auto"
             if env not in BACKENDS:
                 raise ValueError(f"${DEFAULT_BACKEND_ENV} = {env!r} is not allowed: choose one of {BACKENDS}")
             object.__setattr__(self, "backend", env)
