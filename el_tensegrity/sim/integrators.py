@@ -45,7 +45,8 @@ forward and adjoint sensitivities need; ``"interpreted"``: the SX Function inlin
 ``max_num_steps``, ``max_step`` (fraction of a knot interval) and ``power_states`` (the power quadratures
 as states inside IDAS's error test — the default, which the simulator has always used — or as IDAS
 quadratures outside it) and ``backend`` (``"casadi"``; ``"sundials"``: the optional C SUNDIALS IDAS backend
-of :mod:`~el_tensegrity.sim.sundials_backend` for the numeric knot intervals :func:`simulate` runs —
+of :mod:`~el_tensegrity.sim.sundials_backend` for the numeric knot intervals
+:func:`~el_tensegrity.sim.simulate` runs —
 the symbolic Functions of :func:`integrator` always chain CasADi's IDAS; ``"auto"``, the default: the C
 one where available).
 

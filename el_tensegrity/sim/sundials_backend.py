@@ -165,8 +165,9 @@ def _build() -> Path:
     return lib
 
 
-def require() -> ctypes.CDLL:
-    """The loaded C backend (built on first call); raises :class:`SundialsUnavailable` with the reason."""
+def require():
+    """The loaded C backend (a ``ctypes.CDLL``, built on first call); raises :class:`SundialsUnavailable`
+    with the reason."""
     if "dll" in _STATE:
         return _STATE["dll"]
     path = library_path()
