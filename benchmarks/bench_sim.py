@@ -23,10 +23,13 @@ Figures (JSON lines via ``benchmarks/run.py``; medians; ``ratio`` = baseline ÷ 
   1e-12; full mode only).
 * ``release_jump_wall_s`` — from rest with 50 N·m held (static, form finding), release at t = 0, to 0.5 s
   after touch-down; baseline the legacy path; target 0.15 s; apex error vs the reference likewise.
-* ``jump_wall_s[sundials]``, ``release_jump_wall_s[sundials]`` — the same two jumps, default path, on the
-  optional C SUNDIALS IDAS backend (``use_backend("sundials")``; only when it is available); baseline the
-  default path just timed (``baseline_backend`` says which backend that was); the same targets;
-  ``apex_rel_err`` (and clearance, flight time) vs the same reference run (full mode).
+* ``jump_wall_s[sundials]``, ``release_jump_wall_s[sundials]`` — the same two jumps, default accuracy, on
+  the optional C SUNDIALS IDAS backend (``use_backend("sundials")``; only when it is available); baseline
+  the same on CasADi's IDAS (``use_backend("casadi")``); one of the two is the default path's run above
+  (the default backend is ``"auto"``: the C one where available); the same targets; ``apex_rel_err`` (and
+  clearance, flight time) vs the same reference run (full mode).  The legacy baseline of ``jump_wall_s``
+  and ``release_jump_wall_s`` runs on CasADi's IDAS (the previous default path), and so does the
+  reference.
 * ``push_off_ivp_s`` — release → take-off + 5 ms (legacy tolerances) through compiled IDAS; baseline
   ``scipy.integrate.solve_ivp`` (LSODA) on the NumPy oracle at the same tolerances from the same state,
   timed over the first 10 ms and extrapolated (it is ~3000× slower); the largest state difference after
@@ -128,13 +131,15 @@ def run(quick: bool) -> list[dict]:
     default_be = resolve_backend(IntegratorOptions())
     for name, fn, target in (("jump_wall_s", jump, 0.35), ("release_jump_wall_s", rel, 0.15)):
         t_fast = _median(lambda: fn("fast", **fast_kw), 1 if quick else 3)
-        t_leg = _median(lambda: fn("legacy", **legacy_kw), 1 if quick else 3)
+        with use_backend("casadi"):  # the previous default path: legacy tolerances on CasADi's IDAS
+            t_leg = _median(lambda: fn("legacy", **legacy_kw), 1 if quick else 3)
         mf, ml = res["fast"][1], res["legacy"][1]
         row = {"name": name, "value": t_fast, "unit": "s", "baseline": t_leg, "ratio": t_leg / t_fast,
                "target": target, "n_steps": mf["n_steps"], "baseline_n_steps": ml["n_steps"],
                "apex_com_height_m": mf["apex_com_height_m"], "baseline_apex_com_height_m": ml["apex_com_height_m"]}
         if not quick:
-            fn("ref", accuracy="reference")
+            with use_backend("casadi"):  # the reference on CasADi's IDAS (independent of the C backend)
+                fn("ref", accuracy="reference")
             a_ref = res["ref"][1]["apex_com_height_m"]
             row.update({"reference_apex_com_height_m": a_ref, "reference_n_steps": res["ref"][1]["n_steps"],
                         "apex_rel_err": mf["apex_com_height_m"] / a_ref - 1,
@@ -143,17 +148,20 @@ def run(quick: bool) -> list[dict]:
                 if mf.get(k) is not None and res["ref"][1].get(k):
                     row[f"{k[:-2]}_rel_err"] = mf[k] / res["ref"][1][k] - 1
         out.append(row)
-        if c_ok:  # the same jump on the C SUNDIALS backend; baseline the default path just timed
-            with use_backend("sundials"):
-                t_c = _median(lambda: fn("c", **fast_kw), 1 if quick else 3)
-            mc = res["c"][1]
-            crow = {"name": f"{name}[sundials]", "value": t_c, "unit": "s", "baseline": t_fast,
-                    "ratio": t_fast / t_c, "target": target, "backend": "sundials", "baseline_backend": default_be,
-                    "n_steps": mc["n_steps"], "apex_com_height_m": mc["apex_com_height_m"],
-                    "baseline_apex_com_height_m": mf["apex_com_height_m"]}
+        if c_ok:  # the default path on the C SUNDIALS backend against CasADi's IDAS (one of them just timed)
+            other = "casadi" if default_be == "sundials" else "sundials"
+            with use_backend(other):
+                t_other = _median(lambda: fn(other, **fast_kw), 1 if quick else 3)
+            runs = {default_be: (t_fast, mf), other: (t_other, res[other][1])}
+            (t_c, mc), (t_cas, mcas) = runs["sundials"], runs["casadi"]
+            crow = {"name": f"{name}[sundials]", "value": t_c, "unit": "s", "baseline": t_cas,
+                    "ratio": t_cas / t_c, "target": target, "backend": "sundials", "baseline_backend": "casadi",
+                    "n_steps": mc["n_steps"], "baseline_n_steps": mcas["n_steps"],
+                    "apex_com_height_m": mc["apex_com_height_m"],
+                    "baseline_apex_com_height_m": mcas["apex_com_height_m"]}
             if not quick:
                 crow["apex_rel_err"] = mc["apex_com_height_m"] / a_ref - 1
-                crow["reference_backend"] = default_be
+                crow["reference_backend"] = "casadi"
                 for k in ("clearance_m", "flight_time_s"):
                     if mc.get(k) is not None and res["ref"][1].get(k):
                         crow[f"{k[:-2]}_rel_err"] = mc[k] / res["ref"][1][k] - 1
