@@ -3,13 +3,14 @@ r"""The optional C SUNDIALS IDAS backend of the integrator layer (``IntegratorOp
 The same knot interval as :class:`~el_tensegrity.sim.integrators.IntervalIntegrator` — ``x' = F(x, u, p)``
 and the power quadratures ``e' = P(x, u, p)`` over ``t ∈ [0, h]`` with the torque linear ``u_a → u_b``,
 outputs at the fractions ``taus`` of ``h`` — integrated by SUNDIALS IDAS called directly from C
-(``_sundials/idas_backend.c`` with ``_sundials/schur.h``) on the same compiled ``ode_power`` and ``jac_ode_power`` (loaded with
-``dlopen`` from the content-hash cached model library) instead of through CasADi's ``idas`` plugin.  What
-it does differently (the levers of docs/performance.md, section 6):
+(``_sundials/idas_backend.c`` with ``_sundials/schur.h``) on the same compiled ``ode_power`` and
+``jac_ode_power`` (loaded with ``dlopen`` from the content-hash cached model library) instead of through
+CasADi's ``idas`` plugin.  What it does differently (docs/performance.md, section 6):
 
-* the Newton matrix ``cj I − ∂g/∂y`` is kept between linear-solver setups (IDAS's default lsetup policy:
-  a new Jacobian only when ``cj`` changed by more than 25 % or the Newton iteration converged slowly or
-  failed), where CasADi's interface evaluates and factorises it at every setup;
+* the linear algebra and the call overhead: IDAS's own setup policy (a new Newton matrix
+  ``cj I − ∂g/∂y`` when ``cj`` changed by more than 25 % or the Newton iteration converged slowly or
+  failed — about as many setups as through CasADi), each factorised as below instead of by csparse, and
+  the model called directly, without CasADi's Function-call machinery around every evaluation;
 * ``∂g/∂y`` is only the x groups of the structured Jacobian (∂/∂u, ∂/∂p are not requested);
 * the linear solver: ``"schur"`` (default) — the Schur complement on the structure ``q̇ = v`` (the q rows
   of the Newton matrix are ``[cj I, −I, 0]``, so ``δv = cj δq − r_q`` and
@@ -50,7 +51,8 @@ import numpy as np
 from ..model import DISSIPATION_TERMS
 from .limits import current_limits
 
-__all__ = ["available", "require", "SundialsIntervalIntegrator", "SundialsUnavailable", "LINEAR_SOLVERS", "library_path"]
+__all__ = ["available", "require", "SundialsIntervalIntegrator", "SundialsUnavailable", "LINEAR_SOLVERS",
+           "library_path"]
 
 SOURCE = Path(__file__).resolve().parent / "_sundials" / "idas_backend.c"
 HEADERS = (SOURCE.parent / "schur.h",)  # included by SOURCE: part of the content hash

@@ -12,9 +12,9 @@
  * outside the error test.
  *
  * Newton matrix J = cj I - dg/dy from the compiled Jacobian `jac_ode_power` with only its x groups
- * requested (NULL for the u and p outputs: the structured wrapper then skips them).  IDAS keeps J and its
- * factorisation between setups (its default lsetup policy: a new J only when cj changed by > 25 % or the
- * Newton iteration converged slowly/failed).  Linear solvers:
+ * requested (NULL for the u and p outputs: the structured wrapper then skips them), evaluated and
+ * factorised at IDAS's setups (its default policy: when cj changed by > 25 % or the Newton iteration
+ * converged slowly or failed; reused in between).  Linear solvers:
  *   0 dense  — SUNDIALS dense LU of the ny x ny matrix;
  *   1 schur  — the Schur complement on the structure q' = v: the rows of q are [cj I, -I, 0], so
  *              dv = cj dq - r_q and (J_vq + cj J_vv) dq = r_v + J_vv r_q, a dense LU of size nq; the power
