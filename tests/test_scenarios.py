@@ -78,3 +78,36 @@ def test_rest_state_cache_dies_with_its_model(optimal):
     m2 = build_model(icosahedron(), "lumped", ground=True)  # a new model (maybe at the old id), another size
     x2 = rest_state(m2, m2.parameters(params), **{**kw, "face": (0, 2, 5)})
     assert x2.shape == (m2.nx,) != x.shape
+
+
+def test_form_found_rest_state_is_stored_on_disk_by_content(optimal, tmp_path, monkeypatch):
+    """A form-found rest state is read back from the on-disk store bit for bit (a new model object, as in a
+    new process, builds no statics solver); another torque or parameter vector is another key; a corrupted
+    or wrong-sized file is ignored and the state solved again."""
+    from el_tensegrity.scenarios import _rest_store, jumps, rest_state
+
+    monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
+    m = build_model(icosahedron(), "lumped", ground=True)
+    pv = m.parameters(optimal)
+    x = rest_state(m, pv, (0, 2, 5))
+    files = list((tmp_path / _rest_store.LAYOUT).glob("*.json"))
+    assert len(files) == 1
+    k = _rest_store.key(m, pv, (0, 2, 5), 0.0)
+    assert np.array_equal(_rest_store.load(k, m.nx), x)
+    assert k != _rest_store.key(m, pv, (0, 2, 5), 10.0) != _rest_store.key(m, pv * (1 + 1e-12), (0, 2, 5), 0.0)
+
+    def no_solve(*a, **kw):
+        raise AssertionError("the stored rest state was not used")
+
+    m2 = build_model(icosahedron(), "lumped", ground=True)  # a fresh model: empty in-memory cache
+    monkeypatch.setattr(jumps, "_form_found", no_solve)
+    assert np.array_equal(rest_state(m2, pv, (0, 2, 5)), x)
+    monkeypatch.undo()
+    monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
+    for bad in ("{not json", '{"key": "%s", "x": [1.0, 2.0]}' % k):
+        files[0].write_text(bad)
+        assert _rest_store.load(k, m.nx) is None
+        m3 = build_model(icosahedron(), "lumped", ground=True)
+        assert np.allclose(rest_state(m3, pv, (0, 2, 5)), x, atol=1e-9)
+    assert np.array_equal(_rest_store.load(k, m.nx), rest_state(m3, pv, (0, 2, 5)))  # rewritten
+    assert _rest_store.clear() == 1 and _rest_store.load(k, m.nx) is None

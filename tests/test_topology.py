@@ -169,6 +169,15 @@ def test_default_rest_face(ico):
         Topology(nodes=ico.nodes, legs=ico.legs, cables=ico.cables, rest_face=(0, 0, 2))
 
 
+def test_rest_face_fast_check_agrees_with_qhull(ico):
+    """The rest-face check's qhull-free fast path (every other node strictly on one side of the triangle's
+    plane) accepts exactly the hull faces, on every node triple of the icosahedron and the prism."""
+    for topo in (ico, prism(), prism(legs=True)):
+        hull = {frozenset(f) for f in topo.faces()}
+        for tri in combinations(range(len(topo.nodes)), 3):
+            assert topo._strict_hull_facet(tri) == (frozenset(tri) in hull), tri
+
+
 def test_content_key_ignores_labels_and_sees_members(ico):
     same = Topology(nodes=ico.nodes.copy(), legs=ico.legs, cables=ico.cables, name="other",
                     node_labels=tuple(f"x{i}" for i in range(12)))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 NAME = "cache"
-HELP = "show the compiled-model cache (location, entries, size) or clear it"
+HELP = "show the compiled-model cache (location, entries, size) or clear it (and the stored rest states)"
 
 
 def add_arguments(ap) -> None:
@@ -32,12 +32,17 @@ def run(args) -> int:
 
     root = cache_root()  # the user cache directory / the current layout version
     if args.action == "clear":
+        from ..scenarios import _rest_store
+
         try:
             n = clear_cache()
         except CacheError as exc:
             print(f"el-tensegrity cache: error: {exc}", file=sys.stderr)
             return 1
         print(f"removed {n} cache entr{'y' if n == 1 else 'ies'} from {root}")
+        k = _rest_store.clear()
+        if k:
+            print(f"removed {k} stored rest state{'' if k == 1 else 's'} from {_rest_store.store_dir()}")
         return 0
     try:
         entries = sorted(root.iterdir()) if root.is_dir() else []

@@ -32,6 +32,7 @@ from ..model import ENERGY_TERMS
 from ..model.dissipation import STRUCTURAL_DAMPING
 from ..sim.simulate import SimulationResult, simulate
 from ..topology import DEFAULT_FACE
+from . import _rest_store
 from .metrics import MIN_FLIGHT_S, jump_metrics as flight_metrics
 
 __all__ = ["rest_state", "REST_METHODS", "settle", "standard_jump", "release_jump", "jump_metrics", "SCENARIOS", "contact_sensitivity",
@@ -113,7 +114,8 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method:
     horizontal placement, which any horizontal shift and yaw leave an equilibrium.  Either way the state is
     verified with the real parameters: ``RuntimeError`` if the largest unbalanced node force ``|M a|``
     exceeds ``force_tol`` N.  Cached in memory per model object (weakly) and (parameters, face, torque,
-    method, options).
+    method, options); a form-found state also on disk by content key (``scenarios/_rest_store.py``: a warm process
+    reads it instead of building the statics NLP, ≈ 0.35 s).
     """
     if method not in REST_METHODS:
         raise ValueError(f"method = {method!r} is not allowed: choose one of {REST_METHODS}")
@@ -131,7 +133,15 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method:
     if method == "settle":
         x = _settled(model, p, face, U, drop_height, damping_boost, duration, mode, progress)
     else:
-        x = _form_found(model, p, face, U, force_tol)
+        # a form-found state is stored on disk by content key (scenarios._rest_store): a warm process reads
+        # it instead of building the statics NLP; it is verified below like a fresh one
+        disk_key = _rest_store.key(model, p, face, torque)
+        x = _rest_store.load(disk_key, model.nx)
+        if x is None:
+            x = _form_found(model, p, face, U, force_tol)
+            fresh = True
+        else:
+            fresh = False
     a = model.functions["ode"](x, U, p).full().ravel()[model.nq:]
     fres = np.max(np.abs(model.functions["mass_matrix"](p).full() @ a))
     if fres > force_tol:
@@ -140,6 +150,8 @@ def rest_state(model, params, face=DEFAULT_FACE, torque: float = 0.0, *, method:
         raise RestStateError(f"rest_state: not at rest {how}: max unbalanced node force {fres:.3g} N > force_tol = "
                            f"{force_tol} N" + ("; increase duration" if method == "settle" else
                                                "; try method='settle'"))
+    if method != "settle" and fresh:
+        _rest_store.save(disk_key, x)
     per_model[key] = x.copy()
     return x
 

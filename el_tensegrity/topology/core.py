@@ -274,6 +274,8 @@ class Topology:
             ok = False
         if not ok:
             raise TopologyError(f"rest_face = {face!r} is not allowed: must be 3 distinct node indices")
+        if self._strict_hull_facet(fc):
+            return fc  # certainly a hull face: no need for qhull (importing scipy.spatial costs ~0.3 s)
         from scipy.spatial import QhullError
 
         try:
@@ -285,6 +287,23 @@ class Topology:
                                 f"nodes; faces: {', '.join(str(tuple(sorted(f))) for f in self.faces())}"
                                 if faces else f"rest_face = {face!r} is not allowed: the nodes span no 3-D hull")
         return fc
+
+    def _strict_hull_facet(self, fc) -> bool:
+        """True if the plane through the nodes ``fc`` has every other node strictly on one side (by more than
+        1e-9 of the structure's size): then the triangle is a facet of the convex hull on its own, and qhull
+        lists it.  False means "not decided here" (the caller asks qhull)."""
+        if any(not 0 <= i < len(self.nodes) for i in fc):
+            return False
+        a, b, d = (self.nodes[i] for i in fc)
+        nrm = np.cross(b - a, d - a)
+        size = float(np.ptp(self.nodes, axis=0).max())
+        if not size > 0 or np.linalg.norm(nrm) <= 1e-12 * size ** 2:
+            return False
+        others = np.delete(self.nodes, list(fc), axis=0)
+        if not len(others):
+            return False
+        side = (others - a) @ (nrm / np.linalg.norm(nrm))
+        return bool(np.all(side < -1e-9 * size) or np.all(side > 1e-9 * size))
 
     def faces(self) -> list[tuple[int, int, int]]:
         """Triangular faces of the convex hull of the reference nodes, outward-oriented."""
