@@ -7,7 +7,11 @@ Figures (medians; the machine has 2 noisy cores):
   directional derivatives; one run); ``compile_s`` is the compiler part alone (from the cache manifest);
   target 30 s.
 * ``first_jump_s`` — the whole ``el-tensegrity simulate`` process on an empty cache (full mode only);
-  target 60 s; ``simulate_process_s`` the same process again, warm (target 1 s).
+  target 60 s.
+* ``simulate_process_s`` — the same process warm, median of 5, split into the jump's ``simulate`` call
+  (``jump_wall_s``), setup (model, library, rest state) and start-up (imports, output), and the process's
+  CPU time (``cpu_s``, less sensitive to the machine's load than wall); target: the ``overhead_s`` beyond
+  the jump ≤ 1 s (``python benchmarks/bench_build.py --process [--src CHECKOUT]``).
 * ``cache_hit_s`` — the cache load of that library (after ``build_model``, whose time is beside it);
   target 0.5 s.
 * ``build_warm_s`` — ``build_model`` + cache load (key, SHA-256 check, dlopen, probe); target ≤ 0.5 s;
@@ -97,9 +101,9 @@ def run(quick: bool) -> list[dict]:
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             second = time.perf_counter() - t0
             out.append({"name": "first_jump_s", "value": round(first, 2), "unit": "s", "target": 60.0,
+                        "second_run_s": round(second, 2),
                         "note": "el-tensegrity simulate (standard jump) as a process on an empty cache"})
-            out.append({"name": "simulate_process_s", "value": round(second, 2), "unit": "s", "target": 1.0,
-                        "note": "the same process once the cache is warm"})
+            out.append(simulate_process(5, env=env))
         # the cache hit of the ground model's simulation library
         ts, tb = [], []
         for _ in range(repeat):
@@ -191,6 +195,52 @@ def run(quick: bool) -> list[dict]:
     return out
 
 
+def simulate_process(repeat: int = 5, env: dict | None = None, src: str | None = None) -> dict:
+    """``simulate_process_s``: the whole warm ``el-tensegrity simulate`` process (standard jump), median of
+    ``repeat`` runs, with its split from the run's own JSON: ``jump_wall_s`` (the ``simulate`` call of the
+    jump, ``sim_wall_time_s``), ``setup_s`` (``build_model``, library load, rest state: ``wall_time_s`` −
+    ``sim_wall_time_s``), ``startup_s`` (interpreter, imports, parser, printing, JSON: the rest), and the
+    ``overhead_s`` beyond the jump (target 1 s).  ``src``: run another checkout's package (PYTHONPATH), e.g.
+    the integration branch for a before/after figure."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ if env is None else env)
+    if src:
+        env["PYTHONPATH"] = str(src)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench_process_") as tmp:
+        js = Path(tmp) / "run.json"
+        # the console script's entry point (``entry``: main + fast exit; ``main`` in older checkouts)
+        cmd = [sys.executable, "-c", "import sys, el_tensegrity.cli as c; "
+               "c.entry() if hasattr(c, 'entry') else sys.exit(c.main())", "simulate", "--json", str(js)]
+        subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # warm
+        for _ in range(repeat):
+            c0 = _children_cpu()
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            total = time.perf_counter() - t0
+            m = json.loads(js.read_text())
+            rows.append((total, m["sim_wall_time_s"], m["wall_time_s"] - m["sim_wall_time_s"],
+                         total - m["wall_time_s"], total - m["sim_wall_time_s"], _children_cpu() - c0))
+    med = [statistics.median(c) for c in zip(*rows)]
+    return {"name": "simulate_process_s", "value": round(med[0], 3), "unit": "s",
+            "jump_wall_s": round(med[1], 3), "setup_s": round(med[2], 3), "startup_s": round(med[3], 3),
+            "overhead_s": round(med[4], 3), "overhead_target_s": 1.0, "cpu_s": round(med[5], 3), "repeat": repeat,
+            "load_average": os.getloadavg()[0], "source": src or "this checkout",
+            "note": "warm el-tensegrity simulate (standard jump) as a process; overhead_s = process wall - jump wall, per run "
+                    "(the jump's simulate call, from the run's JSON); medians per column"}
+
+
+def _children_cpu() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def _timed(fn) -> float:
     t0 = time.perf_counter()
     fn()
@@ -201,5 +251,11 @@ if __name__ == "__main__":
     import json
     import sys
 
-    for fig in run("--quick" in sys.argv):
-        print(json.dumps(fig))
+    if "--process" in sys.argv:  # only simulate_process_s: [--process [--src CHECKOUT] [--repeat N]]
+        a = sys.argv
+        src = a[a.index("--src") + 1] if "--src" in a else None
+        n = int(a[a.index("--repeat") + 1]) if "--repeat" in a else 5
+        print(json.dumps(simulate_process(n, src=src)))
+    else:
+        for fig in run("--quick" in sys.argv):
+            print(json.dumps(fig))

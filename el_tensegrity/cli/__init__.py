@@ -110,5 +110,31 @@ def main(argv=None) -> int:
         return code
 
 
+def entry() -> None:
+    """The console script ``el-tensegrity``: :func:`main`, then a fast exit with its code.
+
+    Once the command has finished (its files written atomically, its output printed), the interpreter's
+    normal shutdown only frees memory: the symbolic model and CasADi's objects, ≈ 0.15 s of a 2-3 s
+    simulate process.  So the exit handlers run (``atexit``: e.g. the removal of private build
+    directories), the standard streams are flushed, and the process ends with ``os._exit``.  Not while another
+    thread is alive (it might still be writing): then the normal exit."""
+    code = main()
+    import threading
+
+    if threading.active_count() > 1:
+        sys.exit(code)
+    import atexit
+
+    atexit._run_exitfuncs()
+    if "logging" in sys.modules:
+        sys.modules["logging"].shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken stream (e.g. `| head`): nothing more to say
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
