@@ -68,6 +68,7 @@ def run(args) -> int:
     from ..topology import icosahedron
 
     from ..sim.integrators import model_functions_for
+    from ..sim.observables import observables
 
     if getattr(args, "torque_profile", None):
         return _run_profile(args)
@@ -83,6 +84,7 @@ def run(args) -> int:
     p = model.parameters(params)
     mode = "interpreted" if args.interpreted else "compiled"
     model_functions_for(model, mode, progress=True)  # a first compile is not part of the run's wall limit
+    observables(model, mode, progress=True)  # nor that of the dense-output energies (sim.observables)
     fn = SCENARIOS[args.scenario]
     accuracy = args.accuracy or ("legacy" if args.scenario == "settle" else "default")  # the scenario's own
     kw = {"mode": mode, "accuracy": accuracy, "rtol": args.rtol, "progress": True, "power_tol": args.power_tol}

@@ -114,8 +114,8 @@ def _build(model) -> dict[str, ca.Function]:
 def event_signals(model, p, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(lowest_node_height, com_vertical_velocity, com_height)`` for every row of ``X`` (N × ≥nx; extra
     columns, e.g. the power quadratures, are ignored), by one mapped call of the ``event_signals`` guard."""
+    from .observables import evaluate_mapped
+
     X = np.atleast_2d(np.asarray(X, float))[:, :model.nx]
-    N = X.shape[0]
-    fn = guard_functions(model)["event_signals"]
-    out = fn.map(N)(X.T, np.asarray(p, float).reshape(-1, 1))
-    return tuple(o.full().ravel() for o in out)
+    out = evaluate_mapped(guard_functions(model)["event_signals"], [X.T, np.asarray(p, float).ravel()], X.shape[0])
+    return tuple(o.ravel() for o in out)

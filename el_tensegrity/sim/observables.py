@@ -8,9 +8,9 @@ output time, computed by one mapped call per group (the parameter vector broadca
   Function; needs the torques), ``joint_angles``, ``cable_length`` / ``cable_tension`` / ``cable_taut``,
   ``normal_force`` / ``depth``, ``member_distance`` / ``member_force`` (:data:`LAZY_GROUPS`).
 
-A mapped call of a CasADi Function over N samples costs a fixed ~30 ms of conversion and set-up besides
-the evaluation, so the eager quantities share one call, and the rest (``dynamics`` alone is 23 k
-instructions per sample, ~0.25 s for a 2.5 s jump) is paid only by who reads it.
+The eager quantities share one call (compiled in compiled mode), the rest (``dynamics`` alone is 23 k
+instructions per sample, ~0.25 s for a 2.5 s jump) is paid only by who reads it.  Every mapped call hands
+numpy memory to CasADi without conversion (:func:`evaluate_mapped`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 from ..model import ENERGY_TERMS
 from ._cache import cached
 
-__all__ = ["observables", "LAZY_GROUPS", "LazyExtras", "evaluate_mapped"]
+__all__ = ["observables", "OBSERVABLE_FUNCTIONS", "LAZY_GROUPS", "LazyExtras", "evaluate_mapped"]
 
 #: group → (model Function, its inputs among "q", "v", "u", "p", and result name per output)
 LAZY_GROUPS = {
@@ -35,28 +35,86 @@ LAZY_GROUPS = {
 }
 
 
-def observables(model) -> ca.Function:
+#: The model Functions the eager observables are made of (compiled together in compiled mode).
+OBSERVABLE_FUNCTIONS = ("energy", "com")
+
+
+def observables(model, mode: str = "interpreted", progress: bool = False) -> ca.Function:
     """``observables(x, p) → (kinetic, gravity, …, total, com, com_vel)``: every energy term (J, in the
     order of :data:`~el_tensegrity.model.ENERGY_TERMS`, then ``total``), the COM (m) and its velocity (m/s);
-    built once per model."""
+    built once per model and mode.
+
+    ``mode="compiled"``: from the model's ``energy`` and ``com`` compiled into their own small cached
+    library (:func:`el_tensegrity.codegen.model_functions`, no derivatives: ≈ 2 s of gcc once, a few ms to
+    load); 8× cheaper than the SX virtual machine over a jump's 2 501 samples (0.035 vs 0.28 s measured).
+    ``"interpreted"``: the SX Functions."""
+    if mode not in ("interpreted", "compiled"):
+        raise ValueError(f"mode = {mode!r} is not allowed: choose 'compiled' or 'interpreted'")
+
     def build():
-        x = ca.SX.sym("x", model.nx)
-        p = ca.SX.sym("p", model.layout.size)
+        S = ca.SX if mode == "interpreted" else ca.MX
+        fns = model.functions
+        if mode == "compiled":
+            from ..codegen import model_functions
+
+            fns = model_functions(model, mode="compiled", names=list(OBSERVABLE_FUNCTIONS), derivatives={},
+                                  progress=progress)
+        x = S.sym("x", model.nx)
+        p = S.sym("p", model.layout.size)
         q, v = x[:model.nq], x[model.nq:]
-        energy = model.functions["energy"](q, v, p)
-        com, com_vel, _ = model.functions["com"](q, v, p)
+        energy = fns["energy"](q, v, p)
+        com, com_vel, _ = fns["com"](q, v, p)
         names = list(ENERGY_TERMS) + ["total", "com", "com_vel"]
         return ca.Function("observables", [x, p], [*energy, com, com_vel], ["x", "p"], names)
 
-    return cached(model, ("observables",), build)
+    return cached(model, ("observables", mode), build)
+
+
+#: (id of the Function, n, broadcast inputs) → (the Function, its map): a few recent maps, kept (the
+#: Function too, so that its id is not reused while the entry lives)
+_MAPS: dict = {}
+_MAPS_KEPT = 32
+
+
+def _mapped(fn: ca.Function, n: int, reduce_in: tuple) -> ca.Function:
+    key = (id(fn), n, reduce_in)
+    hit = _MAPS.get(key)
+    if hit is None or hit[0] is not fn:
+        if len(_MAPS) >= _MAPS_KEPT:
+            _MAPS.pop(next(iter(_MAPS)))
+        hit = _MAPS[key] = (fn, fn.map(f"{fn.name()}_map{n}", "serial", n, list(reduce_in), []))
+    return hit[1]
 
 
 def evaluate_mapped(fn: ca.Function, args, n: int) -> list[np.ndarray]:
-    """``fn`` mapped over ``n`` samples: ``args`` are (rows × n) arrays or single columns (broadcast);
-    returns one (n × rows) array per output."""
-    out = fn.map(n)(*args)
-    out = out if isinstance(out, (tuple, list)) else (out,)
-    return [np.asarray(o.full()).T for o in out]
+    """``fn`` mapped over ``n`` samples: ``args`` are (rows × n) arrays or single columns (broadcast: the
+    same value for every sample); returns one (n × rows) array per output.
+
+    The arrays are handed to CasADi without conversion (``Function.buffer``: the mapped Function reads and
+    writes numpy memory directly, column-major (rows × n) being row-major (n × rows)).  Converting a
+    108 × 2 501 array to a ``DM`` and back costs ≈ 0.1 s on this machine, more than evaluating the
+    energies; a Function with a sparse input or output takes that conversion path."""
+    args = [np.asarray(a, float) for a in args]
+    args = [a[:, None] if a.ndim == 1 else a for a in args]
+    reduce_in = tuple(i for i, a in enumerate(args) if a.shape[1] == 1 and n != 1)
+    dense = all(fn.sparsity_in(i).is_dense() for i in range(fn.n_in())) and \
+        all(fn.sparsity_out(i).is_dense() for i in range(fn.n_out()))
+    shapes_ok = len(args) == fn.n_in() and all(
+        a.shape == (fn.size1_in(i), 1 if i in reduce_in else n) for i, a in enumerate(args))
+    if not (dense and shapes_ok):
+        out = fn.map(n)(*args)
+        out = out if isinstance(out, (tuple, list)) else (out,)
+        return [np.asarray(o.full()).T for o in out]
+    F = _mapped(fn, n, reduce_in)
+    buf, run = F.buffer()
+    ins = [np.ascontiguousarray(a.T) for a in args]  # (n × rows) row-major = (rows × n) column-major
+    outs = [np.empty((n, fn.numel_out(i))) for i in range(fn.n_out())]
+    for i, a in enumerate(ins):
+        buf.set_arg(i, memoryview(a))
+    for i, o in enumerate(outs):
+        buf.set_res(i, memoryview(o))
+    run()
+    return outs
 
 
 class LazyExtras(Mapping):

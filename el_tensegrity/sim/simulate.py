@@ -371,7 +371,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
         U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
         events = [e for e in events if e["t"] <= stop_time]
-    res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol)
+    res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol, mode)
     res.stats = {"n_steps": stepper.n_steps, "n_steps_refine": stepper.n_steps_refine, "n_chunks": len(bounds) - 1,
                  "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0], "atol": opts.tolerances[1]}
     res.wall_time_s = time.perf_counter() - t_wall0
@@ -441,7 +441,8 @@ def _partial(model, p, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PowerBalanceWarning)
-            res = _assemble(model, p, np.array(t), np.array(X), np.array(U), list(events), power_tol)
+            res = _assemble(model, p, np.array(t), np.array(X), np.array(U), list(events), power_tol,
+                            stepper.opts.mode)
     except Exception:  # noqa: BLE001 - a partial result is a courtesy; the integration error is what counts
         return None
     res.stats = {"n_steps": stepper.n_steps, "mode": stepper.opts.mode, "accuracy": stepper.opts.accuracy,
@@ -535,13 +536,14 @@ class _EventState:
 
 
 # ------------------------------------------------------------------------------------------------ assembly
-def _assemble(model, p, t, X, U, events, power_tol) -> SimulationResult:
-    """The result: energies, COM and power balance now (one mapped call of :func:`observables`), the other
-    dense outputs when they are first read (:class:`~el_tensegrity.sim.observables.LazyExtras`)."""
+def _assemble(model, p, t, X, U, events, power_tol, mode: str = "interpreted") -> SimulationResult:
+    """The result: energies, COM and power balance now (one mapped call of :func:`observables`, compiled in
+    compiled ``mode``), the other dense outputs when they are first read
+    (:class:`~el_tensegrity.sim.observables.LazyExtras`)."""
     nx, nq, nu = model.nx, model.nq, model.nu
     N = t.size
     Q, V = X[:, :nq].T, X[:, nq:nx].T
-    obs = evaluate_mapped(observables(model), [X[:, :nx].T, p[:, None]], N)
+    obs = evaluate_mapped(observables(model, mode), [X[:, :nx].T, p[:, None]], N)
     n_e = len(ENERGY_TERMS) + 1
     energy = {nm: obs[k].ravel() for k, nm in enumerate(list(ENERGY_TERMS) + ["total"])}
     com, com_vel = obs[n_e], obs[n_e + 1]
