@@ -230,8 +230,8 @@ def simulate_process(repeat: int = 5, env: dict | None = None, src: str | None =
             "jump_wall_s": round(med[1], 3), "setup_s": round(med[2], 3), "startup_s": round(med[3], 3),
             "overhead_s": round(med[4], 3), "overhead_target_s": 1.0, "cpu_s": round(med[5], 3), "repeat": repeat,
             "load_average": os.getloadavg()[0], "source": src or "this checkout",
-            "note": "warm el-tensegrity simulate (standard jump) as a process; overhead_s = process wall - jump wall, per run "
-                    "(the jump's simulate call, from the run's JSON); medians per column"}
+            "note": "warm el-tensegrity simulate (standard jump) as a process; overhead_s = process wall - jump "
+                    "wall, per run (the jump's simulate call, from the run's JSON); medians per column"}
 
 
 def _children_cpu() -> float:

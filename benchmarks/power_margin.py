@@ -27,6 +27,10 @@ VARIANTS = {
     "vel1e-6": ("default", (1e-7, 1e-6, 1e-5), None),
     "vel3e-6": ("default", (1e-7, 3e-6, 1e-5), None),
     "legacy": ("legacy", None, None),
+    # velocity tolerance of the joint nodes (37x heavier than the end nodes) only: experiment via a patch
+    "vjoint1e-6": ("default", None, None, 1e-6),
+    "vjoint3e-7": ("default", None, None, 2.7e-7),
+    "vjoint1e-7": ("default", None, None, 1e-7),
     "reference": ("reference", None, None),
 }
 
@@ -49,12 +53,26 @@ def robots(model, which):
 
 def run_one(model, p, variant):
     from el_tensegrity.scenarios import standard_jump
+    from el_tensegrity.sim import clear_cache
+    from el_tensegrity.sim import integrators as I
 
-    acc, atol, rtol = VARIANTS[variant]
+    acc, atol, rtol, *joint = VARIANTS[variant]
+    orig = I.IntegratorOptions.abstol_vector
+    if joint:
+        def patched(self, nq, n_pow, _a=joint[0]):
+            v = orig(self, nq, n_pow)
+            v[nq + 3 * model.n_end:2 * nq] = _a  # the joint nodes' velocities
+            return v
+        I.IntegratorOptions.abstol_vector = patched
+    clear_cache(model)
     t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res, m = standard_jump(model, p, accuracy=acc, atol=atol, rtol=rtol)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res, m = standard_jump(model, p, accuracy=acc, atol=atol, rtol=rtol)
+    finally:
+        I.IntegratorOptions.abstol_vector = orig
+        clear_cache(model)
     return res, m, time.perf_counter() - t0
 
 

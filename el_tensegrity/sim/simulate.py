@@ -264,6 +264,28 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         print the simulated time to stderr after every chunk.
     """
     t_wall0 = time.perf_counter()
+    t0, tf = _check_arguments(t_span, dt_out, max_chunk, control_dt, power_tol, rtol, stop_at, event_location,
+                              stop_delay, max_step)
+    opts = IntegratorOptions(mode=mode, method="idas", accuracy=accuracy, rtol=rtol, atol=atol,
+                             linear_solver=linear_solver, max_num_steps=max_num_steps, power_states=power_states,
+                             jacobian=jacobian)
+    p, x0 = _checked_start(model, params, x0, project)
+    table, controller = _normalise_actuation(actuation, model.nu, t0, tf)
+    bounds = _chunk_bounds(table, controller, t0, tf, max_chunk, control_dt)
+    run = _Run(model, p, opts, max_step, x0, t0, dt_out, power_tol, controller, table)
+    stop_time = run.chunks(bounds, detect_events, event_location, stop_at, stop_delay, progress, tf)
+    t_arr, X_arr, U_arr, events = run.trimmed(stop_time)
+    res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol, mode)
+    res.stats = {"n_steps": run.stepper.n_steps, "n_steps_refine": run.stepper.n_steps_refine,
+                 "n_chunks": len(bounds) - 1, "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0],
+                 "atol": opts.tolerances[1]}
+    res.wall_time_s = time.perf_counter() - t_wall0
+    return res
+
+
+def _check_arguments(t_span, dt_out, max_chunk, control_dt, power_tol, rtol, stop_at, event_location,
+                     stop_delay, max_step) -> tuple[float, float]:
+    """:func:`simulate`'s scalar arguments checked (ValueError naming the argument); returns ``(t0, tf)``."""
     t0, tf = (float(v) for v in t_span)
     if not (math.isfinite(t0) and math.isfinite(tf) and tf > t0):
         raise ValueError(f"t_span = {t_span!r} is not allowed: need finite t0 < tf")
@@ -279,9 +301,11 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         raise ValueError(f"stop_delay = {stop_delay} is not allowed: must be >= 0 s")
     if max_step is not None and not (isinstance(max_step, (int, float)) and math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step = {max_step!r} is not allowed: must be None or a finite number > 0 s")
-    opts = IntegratorOptions(mode=mode, method="idas", accuracy=accuracy, rtol=rtol, atol=atol,
-                             linear_solver=linear_solver, max_num_steps=max_num_steps, power_states=power_states,
-                             jacobian=jacobian)
+    return t0, tf
+
+
+def _checked_start(model, params, x0, project: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The parameter vector and the initial state, checked (and ``x0`` projected onto the constraints)."""
     p = params if isinstance(params, np.ndarray) else model.parameters(params)
     p = np.asarray(p, float).ravel()
     if p.size != model.layout.size:
@@ -292,90 +316,110 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     if project:
         q0, v0 = model.project(x0[:model.nq], x0[model.nq:], p)
         x0 = np.r_[q0, v0]
-    table, controller = _normalise_actuation(actuation, model.nu, t0, tf)
-    nx, nu = model.nx, model.nu
-    n_pow = len(DISSIPATION_TERMS) + nu
+    return p, x0
 
-    # chunk boundaries
+
+def _chunk_bounds(table, controller, t0: float, tf: float, max_chunk: float, control_dt: float) -> list:
+    """The chunk boundaries: every control interval (a controller), else every knot of the table inside
+    ``(t0, tf)`` with chunks at most ``max_chunk`` s long."""
     if controller is not None:
         n_ctrl = int(math.ceil((tf - t0) / control_dt - 1e-9))
-        bounds = list(np.linspace(t0, tf, n_ctrl + 1))
-    else:
-        knots = sorted({float(t) for t in table.t if t0 < t < tf})
-        bounds = [t0] + knots + [tf]
-        fine = [bounds[0]]
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            n = max(1, int(math.ceil((b - a) / max_chunk - 1e-9)))
-            fine += list(np.linspace(a, b, n + 1)[1:])
-        bounds = fine
+        return list(np.linspace(t0, tf, n_ctrl + 1))
+    knots = sorted({float(t) for t in table.t if t0 < t < tf})
+    bounds = [t0] + knots + [tf]
+    fine = [bounds[0]]
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        n = max(1, int(math.ceil((b - a) / max_chunk - 1e-9)))
+        fine += list(np.linspace(a, b, n + 1)[1:])
+    return fine
 
-    ts, xs, us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
-    u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
-    us.append(np.asarray(u_first, float).ravel())
-    events: list = []
-    stepper = _Stepper(model, p, opts, max_step, _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
-                       lambda err: _at_last_output(err, model, p, ts, xs, us, events, power_tol, stepper))
-    ev_state = _EventState()
-    stop_time = None
-    for a, b in stepper.budget.windows(bounds, split=controller is None):
-        T = b - a
-        n_out = _bucket(int(math.ceil(T / dt_out - 1e-9)))
-        xa = xs[-1]
-        if controller is not None:
-            ua = np.asarray(controller(a, xa[:model.nq], xa[nx // 2:nx]), float).ravel()
-            if ua.size != nu or not np.all(np.isfinite(ua)):
-                raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
-            ub = ua
-        else:
-            ua, ub = table(a, "right"), table(b, "left")
-        try:
-            Xc = _run_chunk(stepper, xa, ua, ub, a, T, n_out)
-        except SimulationError as err:
-            err.partial = _partial(model, p, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T)
-            raise
-        tc = a + T * np.linspace(0, 1, n_out + 1)[1:]
-        uc = ua[None, :] + (ub - ua)[None, :] * np.linspace(0, 1, n_out + 1)[1:, None]
-        ts.extend(tc)
-        xs.extend(Xc)
-        us.extend(uc)
-        if detect_events:
-            rein = _refiner(stepper, ua, ub, a, T) if event_location != "hermite" else None
-            herm = _interpolator(model, p, ua, ub, a, T) if event_location != "reintegrate" else None
-            refine = {k: (herm if event_location == "hermite" or (event_location == "auto" and k == "apex")
-                          else rein) for k in EVENT_KINDS}
-            new = ev_state.scan(model, p, np.array(ts[-n_out - 1:]), np.array(xs[-n_out - 1:]), refine)
-            events.extend(new)
-            if stop_at and stop_time is None:
-                hit = [e for e in new if e["kind"] == stop_at]
-                if hit:
-                    stop_time = hit[0]["t"] + stop_delay
-        if progress:
-            print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
-        if stop_time is not None and ts[-1] >= stop_time:
-            break
-        if b < tf:  # the run's bounds, between integrator calls
-            stepper.check_bounds(b)
-    t_arr = np.array(ts)
-    X_arr = np.array(xs)
-    U_arr = np.array(us)
-    if stop_time is not None and stop_time < t_arr[-1]:
-        keep = t_arr <= stop_time
-        k = int(np.sum(keep))
+
+class _Run:
+    """The dense output of one :func:`simulate` run as it grows: times ``ts``, augmented states ``xs``
+    (``[x; e]``), torques ``us`` and events; :meth:`chunks` integrates, :meth:`trimmed` ends it at the stop
+    time."""
+
+    def __init__(self, model, p, opts, max_step, x0, t0, dt_out, power_tol, controller, table):
+        self.model, self.p, self.dt_out, self.power_tol = model, p, dt_out, power_tol
+        self.controller, self.table = controller, table
+        n_pow = len(DISSIPATION_TERMS) + model.nu
+        self.ts, self.xs, self.us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
+        u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
+        self.us.append(np.asarray(u_first, float).ravel())
+        self.events: list = []
+        self.stepper = _Stepper(model, p, opts, max_step,
+                                _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
+                                lambda err: _at_last_output(err, model, p, self.ts, self.xs, self.us, self.events,
+                                                            power_tol, self.stepper))
+
+    def _torques(self, a, b):
+        """``(u_a, u_b)`` of the chunk ``[a, b]``: the controller's (held) or the table's."""
+        model, nu = self.model, self.model.nu
+        if self.controller is None:
+            return self.table(a, "right"), self.table(b, "left")
+        xa = self.xs[-1]
+        ua = np.asarray(self.controller(a, xa[:model.nq], xa[model.nx // 2:model.nx]), float).ravel()
+        if ua.size != nu or not np.all(np.isfinite(ua)):
+            raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
+        return ua, ua
+
+    def chunks(self, bounds, detect_events, event_location, stop_at, stop_delay, progress, tf):
+        """Integrate chunk after chunk (events scanned in each), until ``tf`` or the stop time; returns the
+        stop time (None: no stop)."""
+        model, p, stepper = self.model, self.p, self.stepper
+        ev_state = _EventState()
+        stop_time = None
+        for a, b in stepper.budget.windows(bounds, split=self.controller is None):
+            T = b - a
+            n_out = _bucket(int(math.ceil(T / self.dt_out - 1e-9)))
+            ua, ub = self._torques(a, b)
+            try:
+                Xc = _run_chunk(stepper, self.xs[-1], ua, ub, a, T, n_out)
+            except SimulationError as err:
+                err.partial = _partial(model, p, self.ts, self.xs, self.us, self.events, self.power_tol, stepper,
+                                       err, ua, ub, a, T)
+                raise
+            s = np.linspace(0, 1, n_out + 1)[1:]
+            self.ts.extend(a + T * s)
+            self.xs.extend(Xc)
+            self.us.extend(ua[None, :] + (ub - ua)[None, :] * s[:, None])
+            if detect_events:
+                rein = _refiner(stepper, ua, ub, a, T) if event_location != "hermite" else None
+                herm = _interpolator(model, p, ua, ub, a, T) if event_location != "reintegrate" else None
+                refine = {k: (herm if event_location == "hermite" or (event_location == "auto" and k == "apex")
+                              else rein) for k in EVENT_KINDS}
+                new = ev_state.scan(model, p, np.array(self.ts[-n_out - 1:]), np.array(self.xs[-n_out - 1:]),
+                                    refine)
+                self.events.extend(new)
+                if stop_at and stop_time is None:
+                    hit = [e for e in new if e["kind"] == stop_at]
+                    if hit:
+                        stop_time = hit[0]["t"] + stop_delay
+            if progress:
+                print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
+            if stop_time is not None and self.ts[-1] >= stop_time:
+                break
+            if b < tf:  # the run's bounds, between integrator calls
+                stepper.check_bounds(b)
+        return stop_time
+
+    def trimmed(self, stop_time):
+        """``(t, X, U, events)`` as arrays, ended at ``stop_time`` (if it falls inside the output): the last
+        piece integrated to it (the torque is linear inside an output interval), so that the final state —
+        and the power balance there — is the integrator's, not an interpolation."""
+        t_arr, X_arr, U_arr, events = np.array(self.ts), np.array(self.xs), np.array(self.us), self.events
+        if stop_time is None or stop_time >= t_arr[-1]:
+            return t_arr, X_arr, U_arr, events
+        nu = self.model.nu
+        k = int(np.sum(t_arr <= stop_time))
         ue = np.array([np.interp(stop_time, t_arr[k - 1:k + 1], U_arr[k - 1:k + 1, c]) for c in range(nu)])
         xe = X_arr[k - 1]
         if t_arr[k - 1] < stop_time:
-            # integrate the last piece to the stop time (the torque is linear inside an output interval), so
-            # the final state — and the power balance there — is the integrator's, not an interpolation
-            xe = stepper.run(X_arr[k - 1], U_arr[k - 1], ue, stop_time - t_arr[k - 1], 1)[-1]
+            xe = self.stepper.run(X_arr[k - 1], U_arr[k - 1], ue, stop_time - t_arr[k - 1], 1)[-1]
         t_arr = np.r_[t_arr[:k], stop_time] if t_arr[k - 1] < stop_time else t_arr[:k]
         X_arr = np.vstack([X_arr[:k], xe]) if len(t_arr) > k else X_arr[:k]
         U_arr = np.vstack([U_arr[:k], ue]) if len(t_arr) > k else U_arr[:k]
-        events = [e for e in events if e["t"] <= stop_time]
-    res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol, mode)
-    res.stats = {"n_steps": stepper.n_steps, "n_steps_refine": stepper.n_steps_refine, "n_chunks": len(bounds) - 1,
-                 "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0], "atol": opts.tolerances[1]}
-    res.wall_time_s = time.perf_counter() - t_wall0
-    return res
+        return t_arr, X_arr, U_arr, [e for e in events if e["t"] <= stop_time]
 
 
 def _at_last_output(err, model, p, ts, xs, us, events, power_tol, stepper):
