@@ -31,6 +31,14 @@ VARIANTS = {
     "vjoint1e-6": ("default", None, None, 1e-6),
     "vjoint3e-7": ("default", None, None, 2.7e-7),
     "vjoint1e-7": ("default", None, None, 1e-7),
+    "pos1e-8": ("default", (1e-8, 1e-5, 1e-5), None),
+    "pos1e-9": ("default", (1e-9, 1e-5, 1e-5), None),
+    "rtol3e-6": ("default", None, 3e-6),
+    "rtol2e-6": ("default", None, 2e-6),
+    "quad": ("default", None, None, None, {"power_states": False}),
+    # the Baumgarte rate of the rigid-member constraints (a numerics parameter, default 20 1/s)
+    "beta80": ("default", None, None, None, {}, {"stabilisation_rate": 80.0}),
+    "beta200": ("default", None, None, None, {}, {"stabilisation_rate": 200.0}),
     "reference": ("reference", None, None),
 }
 
@@ -56,7 +64,13 @@ def run_one(model, p, variant):
     from el_tensegrity.sim import clear_cache
     from el_tensegrity.sim import integrators as I
 
-    acc, atol, rtol, *joint = VARIANTS[variant]
+    acc, atol, rtol, *more = VARIANTS[variant]
+    joint = more[:1] if more and more[0] is not None else []
+    kw = more[1] if len(more) > 1 else {}
+    if len(more) > 2:
+        vals = model.layout.unpack(p)
+        vals.update({k: np.atleast_1d(float(v)) for k, v in more[2].items()})
+        p = model.layout.pack(vals)
     orig = I.IntegratorOptions.abstol_vector
     if joint:
         def patched(self, nq, n_pow, _a=joint[0]):
@@ -69,7 +83,7 @@ def run_one(model, p, variant):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res, m = standard_jump(model, p, accuracy=acc, atol=atol, rtol=rtol)
+            res, m = standard_jump(model, p, accuracy=acc, atol=atol, rtol=rtol, **kw)
     finally:
         I.IntegratorOptions.abstol_vector = orig
         clear_cache(model)

@@ -53,9 +53,12 @@ def objective(m, pv, x0, B, accuracy="default"):
 
 
 def central_differences(m, pv, x0, B, w0, h=1e-2):
+    import hashlib
+
+    ph = hashlib.sha256(np.asarray(pv, float).tobytes()).hexdigest()
     if CD_FILE.is_file():
         d = json.loads(CD_FILE.read_text())
-        if d["w0"] == list(w0) and d["h"] == h:
+        if d["w0"] == list(w0) and d["h"] == h and d.get("p") == ph:
             return np.array(d["grad"])
     J, *_ = objective(m, pv, x0, B, "reference")
     g = np.zeros(K)
@@ -63,7 +66,7 @@ def central_differences(m, pv, x0, B, w0, h=1e-2):
         e = np.zeros(K)
         e[k] = h
         g[k] = (float(J(w0 + e)) - float(J(w0 - e))) / (2 * h)
-    CD_FILE.write_text(json.dumps({"w0": list(w0), "h": h, "grad": list(g)}))
+    CD_FILE.write_text(json.dumps({"w0": list(w0), "h": h, "p": ph, "grad": list(g)}))
     return g
 
 
@@ -99,9 +102,9 @@ def main(argv=None):
         def med(fn):
             ts = []
             for _ in range(args.repeat):
-                t0 = time.perf_counter()
+                t0 = time.process_time()  # CPU time of this process: far less sensitive to the machine's load
                 fn()
-                ts.append(time.perf_counter() - t0)
+                ts.append(time.process_time() - t0)
             return statistics.median(ts)
 
         t_plain = med(lambda: J(w0))

@@ -144,7 +144,8 @@ def thrown_prism(optimal):
     xs = simulate(m, _boosted(m, p, 10.0), np.r_[q0, np.zeros(m.nq)], hold, (0.0, 0.4), mode="interpreted",
                   detect_events=False).x[-1].copy()
     xs[m.nq:] = 0.0
-    xs[2:m.nq:3] -= xs[2:m.nq:3].min()  # lowest node on the ground plane
+    xs[:m.nq] = m.project(xs[:m.nq], xs[m.nq:], p)[0]  # on the constraints (simulate's projection: a no-op)
+    xs[2:m.nq:3] -= xs[2:m.nq:3].min()  # lowest node on the ground plane (a rigid shift)
     xs[m.nq + 2::3] += 0.5  # thrown up at 0.5 m/s
     res = simulate(m, p, xs, None, (0.0, 0.25), mode="interpreted", rtol=1e-6, atol=1e-9)
     mass = float(m["com"](xs[:m.nq], xs[m.nq:], p)[2])

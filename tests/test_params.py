@@ -89,7 +89,7 @@ SPEC = {
     "friction_reg_velocity_m_s": (1.0e-3, "> 0", "m/s"),
     "member_contact_stiffness_N_per_m": (2.0e4, "> 0", "N/m"),
     "member_contact_damping_Ns_per_m": (5.0, ">= 0", "N·s/m"),
-    "stabilisation_rate_per_s": (20.0, ">= 0", "1/s"),
+    "stabilisation_rate_per_s": (200.0, ">= 0", "1/s"),
     "cable_smoothing_m": (1.0e-3, "> 0", "m"),
 }
 

@@ -405,7 +405,7 @@ class Params:
         5.0, "N·s/m", "penalty damping between bar cylinders", _MEMBER, ge=0)
     # -- numerics ------------------------------------------------------------------
     stabilisation_rate_per_s: float = _param(
-        20.0, "1/s", "Baumgarte rate beta of the rigid-member constraints: "
+        200.0, "1/s", "Baumgarte rate beta of the rigid-member constraints: "
         "J*q_ddot + J_dot*q_dot + 2*beta*J*q_dot + beta^2*g = 0 (0 = no drift correction)", "", ge=0)
     cable_smoothing_m: float = _param(
         1.0e-3, "m", "softplus width of the smooth cable law (build_model(cable_law='smooth') only)",
