@@ -36,7 +36,9 @@ VARIANTS = {
     "rtol3e-6": ("default", None, 3e-6),
     "rtol2e-6": ("default", None, 2e-6),
     "quad": ("default", None, None, None, {"power_states": False}),
-    # the Baumgarte rate of the rigid-member constraints (a numerics parameter, default 20 1/s)
+    # the Baumgarte rate of the rigid-member constraints (a numerics parameter: 20 1/s until issue 8's
+    # phase 3, 200 1/s since; the runs in docs/performance.md section 6 were made with 20 as the default)
+    "beta20": ("default", None, None, None, {}, {"stabilisation_rate": 20.0}),
     "beta80": ("default", None, None, None, {}, {"stabilisation_rate": 80.0}),
     "beta200": ("default", None, None, None, {}, {"stabilisation_rate": 200.0}),
     "reference": ("reference", None, None),
