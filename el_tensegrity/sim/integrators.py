@@ -95,7 +95,8 @@ SENSITIVITY_DERIVATIVES = ("jac", "fwd", "adj")
 #: rtol-1e-9 reference; docs/performance.md):
 #:
 #: * ``"default"`` — rtol 1e-5, atol 1e-7 m / 1e-5 m/s / 1e-5 J: apex within 1e-4 relative (measured
-#:   −2.6e-5), clearance and flight time within 5e-4, power balance ~2e-5 of the energy scale; 2.8× fewer
+#:   −2.6e-5), clearance and flight time within 5e-4, power balance 1.2e-5 of the energy scale (with the
+#:   Baumgarte rate 200 s⁻¹; 6.5e-5 at 20 s⁻¹, where the constraint drift λᵀg dominated it); 2.8× fewer
 #:   steps than ``"legacy"``.  The step is limited by the absolute tolerance on the velocities of the light
 #:   end nodes (contact vibration, ~450 Hz modes), which the apex does not need to nm/s.
 #: * ``"reference"`` — rtol 1e-9, atol 1e-12: the tight reference the other presets are measured against.
