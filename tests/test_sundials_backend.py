@@ -105,7 +105,7 @@ def test_power_balance_holds_on_the_c_backend(leg, optimal):
 @needs_sundials
 def test_simulate_runs_unchanged_on_the_c_backend(leg, optimal):
     """simulate under ``use_backend("sundials")``: the same events (touch-down of a leg dropped from 2 cm)
-    at the same time as on CasADi's IDAS, stop-at-event honoured, the per-interval stats say which backend
+    at the same time as on CasADi's IDAS, stop-at-event honoured, the result's stats say which backend
     ran."""
     m = leg
     pv, x0 = _start(m, optimal, 0.02, v=(0.0, 0.0, 0.0))
@@ -118,6 +118,7 @@ def test_simulate_runs_unchanged_on_the_c_backend(leg, optimal):
     assert runs["sundials"].t[-1] == pytest.approx(ts + 0.01, abs=1e-12)
     assert np.abs(runs["sundials"].x[-1] - runs["casadi"].x[-1]).max() < 1e-4 * np.abs(runs["casadi"].x[-1]).max()
     assert resolve_backend(IntegratorOptions(backend="auto")) == "sundials"
+    assert {be: r.stats["backend"] for be, r in runs.items()} == {"casadi": "casadi", "sundials": "sundials"}
 
 
 @needs_sundials

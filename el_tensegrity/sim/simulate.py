@@ -164,6 +164,7 @@ class _Stepper:
         self.nx = model.nx
         self.n_steps = 0
         self.n_steps_refine = 0
+        self.backends: set = set()  # which integrator backends ran ("casadi", "sundials")
 
     def run(self, xa, ua, ub, T, n, refine: bool = False):
         """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``."""
@@ -176,6 +177,7 @@ class _Stepper:
             if _limits.interrupted_by_deadline(exc):
                 raise self.restate(_limits.wall_error("simulate", _limits.current_limits())) from None
             raise
+        self.backends.add(I.options.backend)
         if refine:
             self.n_steps_refine += I.n_steps
         else:
@@ -278,7 +280,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol, mode)
     res.stats = {"n_steps": run.stepper.n_steps, "n_steps_refine": run.stepper.n_steps_refine,
                  "n_chunks": len(bounds) - 1, "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0],
-                 "atol": opts.tolerances[1]}
+                 "atol": opts.tolerances[1], "backend": "+".join(sorted(run.stepper.backends)) or None}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
 
@@ -490,7 +492,8 @@ def _partial(model, p, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T
     except Exception:  # noqa: BLE001 - a partial result is a courtesy; the integration error is what counts
         return None
     res.stats = {"n_steps": stepper.n_steps, "mode": stepper.opts.mode, "accuracy": stepper.opts.accuracy,
-                 "rtol": stepper.opts.tolerances[0], "atol": stepper.opts.tolerances[1], "failed_at_s": err.t_fail}
+                 "rtol": stepper.opts.tolerances[0], "atol": stepper.opts.tolerances[1], "failed_at_s": err.t_fail,
+                 "backend": "+".join(sorted(stepper.backends)) or None}
     return res
 
 
