@@ -641,7 +641,8 @@ def format_jump_table(s: dict) -> str:
     lines.append("")
     lines.append(f"  power balance max |E − E0 + D − W| = {s['power_balance_residual_J']:.2e} J "
                  f"({s['power_balance_relative']:.1e} of the energy scale {s['energy_scale_J']:.3g} J); "
-                 f"{s['solver'].get('n_steps')} IDAS steps")
+                 f"{s['solver'].get('n_steps')} IDAS steps"
+                 + {"sundials": " (C SUNDIALS backend)", "casadi": " (CasADi's IDAS)"}.get(s["solver"].get("backend"), ""))
     tm = s.get("timing_s", {})
     if tm:
         lines.append(f"  wall {tm.get('total_s', 0):.2f} s (rest state {tm.get('rest_state_s', 0):.2f} s, simulation "
