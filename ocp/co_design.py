@@ -163,3 +163,52 @@ def plot_montecarlo_history(out, mc, history):
     fig.tight_layout()
     fig.savefig(out / "codesign_montecarlo_history.png", dpi=120)
     plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------------------ robustness
+def robustness_report(design: dict, tau_peak: float, *, label: str = "co-designed", holds=(1.0, 3.0),
+                      verify_rtol: float = 1e-9, table_rtol: float = 1e-6, out="docs/figures",
+                      stem: str = "codesign_robustness", progress: bool = True) -> dict:
+    """The robustness numbers of docs/co_design.md for ``design`` (name → value; the names missing from it
+    keep table 2.2's values) at ``tau_peak``:
+
+    * the evaluation with its gates (the release rise with every contact/stop stiffness ×0.5, ×2 from the
+      static state; the settling of the compressed robot within the hold; the least-damped modes);
+    * for each hold of ``holds`` the contact-stiffness table of the whole protocol at ``table_rtol`` (apex
+      only: 0.7 s after the release), each row with the state at the release and the push-off's contact
+      events (peak ground force, penetration, energy dissipated by each mechanism);
+    * the whole protocol with the verification hold (:data:`~el_tensegrity.codesign.verify.HOLD_S`) at
+      ``verify_rtol``, 4 s after the release: apex, power balance, whether and on which face it rests.
+
+    Writes ``<out>/<stem>.json`` (atomically) and returns the same dict."""
+    import pathlib
+
+    import numpy as np
+
+    from el_tensegrity.codesign import contact_robustness, gates, resimulate
+    from el_tensegrity.codesign.verify import HOLD_S, settling_modes
+    from el_tensegrity.io import jsonable, write_json_atomic
+    from el_tensegrity.progress import activity
+
+    names = tuple(design)
+    ev = make_evaluator(names, None)
+    sp, m = ev.space, ev.model
+    d = np.array([design[n] for n in names], float)
+    p = sp.to_p(d)
+    with activity(f"{label}: evaluation with its gates", enabled=progress):
+        e = ev.evaluate(d, tau_peak, gradient=False)
+    u = np.zeros(m.nu)
+    u[list(sp.pair)] = tau_peak
+    rep = {"label": label, "design": sp.full(d), "tau_peak_Nm": tau_peak, "mass_kg": e.info["mass_kg"],
+           "predicted_rise_m": e.rise_m, "gates": gates(e), "robustness_gates": e.info.get("robustness"),
+           "settling_modes": settling_modes(m, p, e.compressed.q, u, n_modes=6), "tables": {}}
+    for hold in holds:
+        with activity(f"{label}: contact-stiffness table, hold {hold:g} s, rtol {table_rtol:g}", enabled=progress):
+            rep["tables"][f"hold_{hold:g}s"] = contact_robustness(m, p, tau_peak, rtol=table_rtol, hold_s=hold,
+                                                                  after_release_s=0.7)
+    with activity(f"{label}: whole protocol, hold {HOLD_S:g} s, rtol {verify_rtol:g}", enabled=progress):
+        rep["verified"] = resimulate(m, p, tau_peak, rtol=verify_rtol, hold_s=HOLD_S, after_release_s=4.0)
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / f"{stem}.json", jsonable(rep))
+    return rep

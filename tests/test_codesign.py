@@ -175,3 +175,97 @@ def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space
                                   verify=False, progress=False).objective)
         fd = (vals[0] - vals[1]) / (2 * h)
         assert e.rise_grad[i] == pytest.approx(fd, rel=1e-2), names[i]
+
+
+# ------------------------------------------------------------------------------------------------ robustness
+def test_rests_on_face_check_on_table22_rest_states(model):
+    """The "rests on a face" check (the decision-and-actuation controller's static rule) on table 2.2: the
+    formfound rest state on the open start face and on a closed face is at rest on exactly that face, of
+    the right kind; the same state lifted 1 cm (no foot on the ground) or with one node moving at 0.5 m/s
+    is not; over a trajectory the controller's dwell applies (a run that ends still moving is not at rest,
+    and one static for ≥ 0.3 s after the release is, with the time its static stretch began)."""
+    from types import SimpleNamespace
+
+    from el_tensegrity.codesign.verify import landing_face, rest_after_landing
+    from el_tensegrity.scenarios.jumps import rest_state
+
+    topo = model.topology
+    p = model.parameters(et.preset("optimal"))
+    for face, kind in ((topo.default_face, "open"), (topo.closed_faces()[0], "closed")):
+        x = rest_state(model, p, face)
+        lf = landing_face(model, x, p)
+        assert lf["ok"] and lf["kind"] == kind and set(lf["face"]) == set(face), (face, lf)
+        up = x.copy()
+        up[2:model.nq:3] += 0.01
+        assert not landing_face(model, up, p)["ok"] and not landing_face(model, up, p)["on_ground"]
+        mv = x.copy()
+        mv[model.nq + 3 * face[0]] = 0.5  # one foot sliding at 0.5 m/s > 0.2 m/s
+        assert not landing_face(model, mv, p)["ok"]
+    x = rest_state(model, p, topo.default_face)
+    t = np.linspace(0.0, 1.0, 101)
+    X = np.tile(x, (t.size, 1))
+    r = rest_after_landing(model, p, SimpleNamespace(t=t, x=X), 0.2)
+    assert r["ok"] and r["at_rest"] and r["rest_after_release_s"] == pytest.approx(0.01)
+    X[-5:, model.nq + 2] = 0.5  # moving again at the end
+    assert not rest_after_landing(model, p, SimpleNamespace(t=t, x=X), 0.2)["ok"]
+    X[-5:, model.nq + 2] = 0.0
+    X[:-20, model.nq + 2] = 0.5  # static only for the last 0.19 s: shorter than the 0.3 s dwell
+    assert not rest_after_landing(model, p, SimpleNamespace(t=t, x=X), 0.2)["at_rest"]
+
+
+def test_a_failed_robustness_gate_makes_a_design_infeasible():
+    """The contact-robustness gate counts in the acceptance: a contact change above 5 % fails ``gates_ok``
+    and raises the violation the optimiser sees; a hold shorter than the settling needs is reported only."""
+    from el_tensegrity.codesign.constraints import MAX_CONTACT_CHANGE, gates, gates_ok
+    from el_tensegrity.codesign.evaluate import Evaluation
+    from el_tensegrity.codesign.solve import FEAS_TOL, _with_gates
+
+    info = {"stable": True, "prestressed": True, "certificate_relaxed": 1.0, "certificate_compressed": 1.0,
+            "relaxed_status": "converged", "compressed_status": "converged",
+            "robustness": {"max_contact_change": 0.01, "hold_needed_s": 2.6, "protocol_hold_s": 3.0,
+                           "settling": {"sigma_min_per_s": 0.35}}}
+    e = Evaluation(z=np.zeros(2), rise_m=1.0, outputs={}, jac=None, relaxed=None, compressed=None, T_s=0.03,
+                   info=info)
+    assert gates_ok(e) and _with_gates(e, 0.0, "-") == (0.0, "-")
+    info["robustness"]["max_contact_change"] = MAX_CONTACT_CHANGE * 1.6  # the 8 % of the 1 s-hold protocol
+    assert not gates(e)["contact_robust"]["ok"] and not gates_ok(e)
+    v, worst = _with_gates(e, 0.0, "-")
+    assert v > FEAS_TOL and "contact_robust" in worst
+    info["robustness"].update(max_contact_change=0.01, hold_needed_s=3.5)
+    assert not gates(e)["settles_in_hold"]["ok"] and gates_ok(e)  # reported, not gating
+    del info["robustness"]  # an evaluator without robust_checks: only the certificate and the statics
+    assert set(gates(e)) == {"certificate", "statics_status"} and gates_ok(e)
+
+
+def test_settling_modes_predict_the_decay_of_the_held_robot(model):
+    """The least-damped mode of the linearised held robot (``settling_modes``) against the nonlinear
+    simulation: table 2.2 held at τ = 50 N·m from its static compressed state, started with a small
+    perturbation along that mode (node speeds ≤ 10 µm/s, inside the friction's linear range); the mode's
+    coordinate ``c(t) = wᴴ δx(t)`` (left eigenvector) decays by ``exp(−σ t)`` over 1 s."""
+    import scipy.linalg as sla
+
+    from el_tensegrity.codesign.verify import _A_CACHE, settling_modes
+    from el_tensegrity.control.actuation import PiecewiseLinear
+    from el_tensegrity.sim import simulate
+
+    space = DesignSpace(model)
+    ev = JumpEvaluator(space, robust_checks=False)
+    _, comp = ev.equilibria(space.x0, 50.0)
+    p = space.to_p(space.x0)
+    u = np.zeros(model.nu)
+    u[list(space.pair)] = 50.0
+    st = settling_modes(model, p, comp.q, u)
+    sigma = st["sigma_min_per_s"]
+    assert 0 < sigma < 20.0 and st["modes"][0][0] > 0.5  # a slow, oscillatory mode (not the stabilisation)
+    x_eq = np.r_[comp.q, np.zeros(model.nq)]
+    A = _A_CACHE[id(model)](x_eq, u, p).full()
+    w, vl, vr = sla.eig(A, left=True, right=True)
+    k = int(np.argmin(np.abs(w - complex(-sigma, 2 * np.pi * st["modes"][0][0]))))
+    dx = np.real(vr[:, k])
+    dx *= 1e-5 / np.max(np.abs(dx[model.nq:]))
+    T = 1.0
+    act = PiecewiseLinear([0.0, T], np.tile(u, (2, 1)))
+    res = simulate(model, p, x_eq + dx, act, (0.0, T), rtol=1e-10, atol=1e-14, dt_out=1e-2, project=False)
+    c = (vl[:, k].conj() @ (res.x - x_eq).T)
+    ratio = abs(c[-1]) / abs(c[0])
+    assert ratio == pytest.approx(math.exp(-sigma * T), rel=0.03), (ratio, math.exp(-sigma * T), st)

@@ -28,14 +28,22 @@ import numpy as np
 
 from .evaluate import Evaluation
 
-__all__ = ["ConstraintGroup", "GROUPS", "MotorEnvelope", "stack", "check", "gates", "MIN_CABLE_STRAIN",
-           "MIN_CLEARANCE_M", "MAX_BARRIER_ENERGY_J", "MAX_CONTACT_LOSS", "MAX_RAMP_S"]
+__all__ = ["ConstraintGroup", "GROUPS", "MotorEnvelope", "stack", "check", "gates", "gates_ok", "MIN_CABLE_STRAIN",
+           "MIN_CLEARANCE_M", "MAX_BARRIER_ENERGY_J", "MAX_CONTACT_LOSS", "MAX_RAMP_S", "MAX_CONTACT_CHANGE",
+           "RELEASE_RESIDUAL_AMPLITUDE"]
 
 MIN_CABLE_STRAIN = 0.01  #: every cable stretched by ≥ 1 % (taut with margin for the ±0.3 cm tolerance)
 MIN_CLEARANCE_M = 0.002  #: joints ≥ 2 mm above the ground (static ground penetration is ~0.35 mm)
 MAX_BARRIER_ENERGY_J = 1.0  #: joint-stop barrier energy at any push-off sample
 MAX_CONTACT_LOSS = 0.15  #: contact dissipation up to take-off ≤ 15 % of the stored energy (table 2.2: 8.7 %)
 MAX_RAMP_S = 1.0  #: the slowest compression ramp accepted (report: 0.5 s)
+#: Robustness gate: the release rise may change by at most this fraction when any contact or stop
+#: stiffness is halved or doubled (issue 13's criterion, evaluated in the problem on the static release).
+MAX_CONTACT_CHANGE = 0.05
+#: Settling gate: the fraction of a ramp-excited ringing's amplitude that may remain at the release,
+#: ``exp(−σ_min T_hold)``.  Measured on the co-designed robot (docs/co_design.md): 0.70 left (1 s hold)
+#: moved the whole-protocol apex by up to 8 % with the ground stiffness, 0.35 left (3 s) by ≤ 1.4 %.
+RELEASE_RESIDUAL_AMPLITUDE = 0.4
 JOINT_LIMIT_MARGIN_RAD = math.radians(5.0)
 
 
@@ -143,10 +151,35 @@ def check(ev: Evaluation, envelope: MotorEnvelope | None = None, tol: float = 1e
 
 
 def gates(ev: Evaluation) -> dict:
-    """The non-smooth checks: the certificate of both equilibria and the statics' status."""
+    """The non-smooth checks, each ``{"ok": ..., "gating": ..., details}``: the certificate of both
+    equilibria, the statics' status and, when the evaluator ran them (``robust_checks``):
+
+    * ``contact_robust`` (a gate): every contact/stop stiffness ×0.5, ×2 moves the release rise by ≤
+      :data:`MAX_CONTACT_CHANGE`;
+    * ``settles_in_hold`` (reported, not gating): the compressed robot's least-damped mode decays to
+      :data:`RELEASE_RESIDUAL_AMPLITUDE` within the protocol's hold.  It is sufficient, not necessary: the
+      residual ringing matters only as far as the ramp excites it and the apex depends on it (table 2.2
+      needs a 9.9 s hold by this rule, yet its 1 s-hold apex moves by only 0.3 % with the ground), so it
+      tells how long to hold rather than rejecting a design.
+
+    A design is accepted only if every gating entry holds (:func:`gates_ok`)."""
     i = ev.info
-    return {"certificate": {"ok": bool(i["stable"]) and bool(i["prestressed"]),
-                            "min_eigenvalue_relaxed": i["certificate_relaxed"],
-                            "min_eigenvalue_compressed": i["certificate_compressed"]},
-            "statics_status": {"ok": i["relaxed_status"] == "converged" and i["compressed_status"] == "converged",
-                               "relaxed": i["relaxed_status"], "compressed": i["compressed_status"]}}
+    out = {"certificate": {"ok": bool(i["stable"]) and bool(i["prestressed"]), "gating": True,
+                           "min_eigenvalue_relaxed": i["certificate_relaxed"],
+                           "min_eigenvalue_compressed": i["certificate_compressed"]},
+           "statics_status": {"ok": i["relaxed_status"] == "converged" and i["compressed_status"] == "converged",
+                              "gating": True, "relaxed": i["relaxed_status"], "compressed": i["compressed_status"]}}
+    rb = i.get("robustness")
+    if rb is not None:
+        ch = rb["max_contact_change"]
+        out["contact_robust"] = {"ok": bool(np.isfinite(ch) and ch <= MAX_CONTACT_CHANGE), "gating": True,
+                                 "max_change": ch, "limit": MAX_CONTACT_CHANGE}
+        out["settles_in_hold"] = {"ok": bool(rb["hold_needed_s"] <= rb["protocol_hold_s"]), "gating": False,
+                                  "hold_needed_s": rb["hold_needed_s"], "protocol_hold_s": rb["protocol_hold_s"],
+                                  "sigma_min_per_s": rb["settling"]["sigma_min_per_s"]}
+    return out
+
+
+def gates_ok(ev: Evaluation) -> bool:
+    """Every gating entry of :func:`gates` holds."""
+    return all(g["ok"] for g in gates(ev).values() if g["gating"])

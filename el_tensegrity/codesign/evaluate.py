@@ -68,10 +68,14 @@ class JumpEvaluator:
     """Evaluates designs of ``space`` (a :class:`~.design.DesignSpace` of a model built with
     ``ground=True``) with the ramp-and-release protocol.  ``rtol``/``atol``: IDAS tolerances.
     ``t_scan_s``: window in which take-off is looked for; ``n_scan``: samples in it; ``n_samples``:
-    output samples of the push-off used for the per-sample constraints (joint-stop barrier, heights)."""
+    output samples of the push-off used for the per-sample constraints (joint-stop barrier, heights).
+    ``robust_checks``: also evaluate (values only) the robustness checks of every design,
+    :meth:`robustness` — the rise with each contact and stop stiffness ×0.5 and ×2 and the settling of the
+    compressed robot within the protocol's hold."""
 
     def __init__(self, space: DesignSpace, *, rtol: float = 1e-6, atol: float = 1e-9, t_scan_s: float = 0.15,
-                 n_scan: int = 75, n_samples: int = 16, takeoff_margin_s: float = 0.006, mode: str = "compiled"):
+                 n_scan: int = 75, n_samples: int = 16, takeoff_margin_s: float = 0.006, mode: str = "compiled",
+                 robust_checks: bool = True):
         m = space.model
         if not m.ground:
             raise ValueError("the co-design needs a model built with ground=True (the jump needs the ground)")
@@ -89,6 +93,7 @@ class JumpEvaluator:
         self._T, self._t_to = None, None  # push-off duration of the last evaluation, its take-off time
         self.n_evaluations = 0
         self.n_gradients = 0
+        self.robust_checks = bool(robust_checks)
 
     # ------------------------------------------------------------------ statics with sensitivities
     def _equilibrium(self, p, tau, q0=None):
@@ -164,13 +169,17 @@ class JumpEvaluator:
 
     def evaluate_p(self, p, tau_peak: float, overrides: dict | None = None) -> dict:
         """The same jump for a raw runtime vector ``p`` (entries in ``overrides`` replaced, e.g. perturbed
-        cable rest lengths), values only: ``rise_m``, ``apex_m``, ``rest_com_height_m``, statuses."""
+        cable rest lengths), values only: ``rise_m``, ``apex_m``, ``rest_com_height_m``, statuses (the
+        compressed state is solved warm from the relaxed one and, if that does not converge — e.g. it tips
+        the robot off its face — again from the default start)."""
         m = self.model
         p = np.array(p, float, copy=True)
         for k, v in (overrides or {}).items():
             p[m.layout.slice(k)] = v
         rel = self._equilibrium(p, None)
         comp = self._equilibrium(p, tau_peak, q0=rel.q if np.all(np.isfinite(rel.q)) else None)
+        if comp.status != "converged":  # the warm start from the relaxed state can tip the robot: start cold
+            comp = self._equilibrium(p, tau_peak)
         x0 = np.r_[comp.q, np.zeros(m.nq)]
         T, t_to = self._duration(x0, p)
         xf = self.F(x0=x0, u=np.zeros((m.nu, 1)), p=p, T=T)["xf"].full().ravel()
@@ -180,6 +189,48 @@ class JumpEvaluator:
                 "airborne": float(self._guards["lowest_node_height"](xf, p)) > 0,
                 "relaxed_status": rel.status, "compressed_status": comp.status,
                 "certified": bool(rel.certified and comp.certified)}
+
+    # ------------------------------------------------------------------ robustness gates
+    def robustness(self, p, tau_peak: float, rise_m: float, q_compressed) -> dict:
+        """The robustness checks' inputs for one design (values only, ~1 s each):
+
+        * ``contact``: the release rise with each of the ground, joint-stop barrier and member-contact
+          stiffnesses (:data:`~.verify.STIFFNESS_ENTRIES`) ×0.5 and ×2, each from its own static compressed
+          state, as the relative change against ``rise_m``; the gate holds when every change is within
+          :data:`~.constraints.MAX_CONTACT_CHANGE` (5 %) — a jump that does not live on a contact or
+          barrier artefact;
+        * ``settling``: the least-damped modes of the robot held at ``q_compressed``
+          (:func:`~.verify.settling_modes`) and the hold ``ln(1/A)/σ_min`` after which a ringing excited by
+          the ramp keeps at most the fraction A = :data:`~.constraints.RELEASE_RESIDUAL_AMPLITUDE` of its
+          amplitude; the check holds when that is within the protocol's hold :data:`~.verify.HOLD_S`, so
+          the release starts (nearly) from the static state this evaluator releases from (reported, not
+          gating: :func:`~.constraints.gates`)."""
+        from .constraints import RELEASE_RESIDUAL_AMPLITUDE
+        from .verify import HOLD_S, STIFFNESS_ENTRIES, settling_modes
+
+        m = self.model
+        rows = []
+        T_keep = (self._T, self._t_to)
+        for label, entry in STIFFNESS_ENTRIES:
+            for f in (0.5, 2.0):
+                pp = np.array(p, float, copy=True)
+                pp[m.layout.slice(entry)] *= f
+                try:
+                    o = self.evaluate_p(pp, tau_peak)
+                except Exception as err:  # noqa: BLE001 — a failed variant fails the gate, with its reason
+                    r, why = float("nan"), f"{type(err).__name__}: {err}"
+                else:
+                    bad = [f"{k} {o[k]}" for k in ("relaxed_status", "compressed_status") if o[k] != "converged"]
+                    r, why = (float("nan"), "statics: " + ", ".join(bad)) if bad else (o["rise_m"], None)
+                rows.append({"entry": entry, "factor": f, "rise_m": r, "change": r / rise_m - 1.0, "error": why})
+        self._T, self._t_to = T_keep
+        u = np.zeros(m.nu)
+        u[list(self.space.pair)] = tau_peak
+        st = settling_modes(m, p, q_compressed, u)
+        sig = st["sigma_min_per_s"]
+        hold = math.log(1.0 / RELEASE_RESIDUAL_AMPLITUDE) / sig if sig > 0 else float("inf")
+        return {"contact": rows, "max_contact_change": float(max(abs(r["change"]) for r in rows)),
+                "settling": st, "hold_needed_s": hold, "protocol_hold_s": HOLD_S}
 
     # ------------------------------------------------------------------ the evaluation
     def evaluate(self, d, tau_peak: float, *, gradient: bool = True) -> Evaluation:
@@ -281,5 +332,8 @@ class JumpEvaluator:
                 "prestressed": bool(rel.certificate.get("prestressed")) and bool(comp.certificate.get("prestressed")),
                 "mass_kg": sp.total_mass_kg(d), "pair": sp.pair,
                 "joint_min_rad": sp.base.joint_min_rad, "joint_max_rad": sp.base.joint_max_rad}
+        if self.robust_checks:
+            info["robustness"] = self.robustness(p, tau_peak, float(vals["rise_m"][0]), comp.q)
+            info["wall_s"] = time.perf_counter() - t0
         return Evaluation(z=zv, rise_m=float(vals["rise_m"][0]), outputs=vals, jac=jac, relaxed=rel,
                           compressed=comp, T_s=T, info=info)

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..progress import activity
-from .constraints import MotorEnvelope, check, gates, stack
+from .constraints import MotorEnvelope, check, gates, gates_ok, stack
 from .evaluate import Evaluation, JumpEvaluator
 
 __all__ = ["CodesignResult", "simultaneous", "nested", "multistart", "METHODS", "TAU_MIN_NM",
@@ -35,6 +35,9 @@ FAIL_OBJECTIVE = 10.0  #: objective (m, minimised: −rise) reported for a faile
 #: A constraint violated by less than this (in its own unit: m, rad, J, strain, s) counts as satisfied:
 #: 0.1 mm, 0.006°, 0.1 mJ — far below what a builder can resolve, far above SLSQP's own tolerance.
 FEAS_TOL = 1e-4
+#: Violation reported for a point that fails a gate (not a smooth constraint: SLSQP cannot follow it, the
+#: trust region and the final acceptance reject the point).
+GATE_VIOLATION = 1e-2
 
 
 @dataclass
@@ -69,6 +72,15 @@ class CodesignResult:
                 "wall_s": self.wall_s, "constraints": check(self.evaluation), "gates": gates(self.evaluation)}
 
 
+def _with_gates(e: Evaluation, viol: float, worst: str) -> tuple[float, str]:
+    """A failed gate (certificate, statics, robustness: :func:`~.constraints.gates`) makes the point
+    infeasible: its violation is raised to ``GATE_VIOLATION`` and named after the gate."""
+    failed = [k for k, g in gates(e).items() if g["gating"] and not g["ok"]]
+    if failed:
+        return max(viol, GATE_VIOLATION), "gate:" + ",".join(failed)
+    return viol, worst
+
+
 class _Cache:
     """Evaluations by z (the objective and the constraints of one point share one integration)."""
 
@@ -89,7 +101,8 @@ class _Cache:
             excess = np.maximum(lo - g, g - hi)
             viol = float(max(0.0, np.max(excess)))
             worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-            feasible = viol <= FEAS_TOL and gates(e)["certificate"]["ok"] and gates(e)["statics_status"]["ok"]
+            viol, worst = _with_gates(e, viol, worst)
+            feasible = viol <= FEAS_TOL
             if feasible and (self.best is None or e.rise_m > self.best.rise_m):
                 self.best = e
             self.history.append((len(self.history) + 1, e.rise_m, viol, worst, z.tolist()))
@@ -165,7 +178,10 @@ def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float, trust: f
     def merit(y):
         c = cons(y)
         e = cache(full(y))
-        return (-e.rise_m if e is not None else FAIL_OBJECTIVE), float(max(0.0, -np.min(c))) if c.size else 0.0
+        v = float(max(0.0, -np.min(c))) if c.size else 0.0
+        if e is not None:
+            v = _with_gates(e, v, "-")[0]
+        return (-e.rise_m if e is not None else FAIL_OBJECTIVE), v
 
     def best_of_pass(k0, y_end):
         """The best feasible point SLSQP evaluated in this pass (its end point may be slightly infeasible)."""
@@ -227,9 +243,7 @@ def _result(method, cache, res, z, t0, names, start_rise, n_iter=None) -> Codesi
 
 def _feasible(cache, e) -> bool:
     g, _, lo, hi, _ = stack(e, cache.env)
-    gt = gates(e)
-    return bool(np.all(g >= lo - FEAS_TOL) and np.all(g <= hi + FEAS_TOL) and gt["certificate"]["ok"]
-                and gt["statics_status"]["ok"])
+    return bool(np.all(g >= lo - FEAS_TOL) and np.all(g <= hi + FEAS_TOL) and gates_ok(e))
 
 
 def simultaneous(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_iter: int = 20,
@@ -409,7 +423,8 @@ def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_
                 excess = np.maximum(l - g, g - h)
                 viol = float(max(0.0, np.max(excess)))
                 worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-                if viol <= FEAS_TOL and gates(e)["certificate"]["ok"] and (self.best is None or e.rise_m > self.best.rise_m):
+                viol, worst = _with_gates(e, viol, worst)
+                if viol <= FEAS_TOL and (self.best is None or e.rise_m > self.best.rise_m):
                     self.best = e
                 outer_hist.append((len(outer_hist) + 1, e.rise_m, viol, worst, e.z.tolist()))
                 if progress:
