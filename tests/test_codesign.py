@@ -88,7 +88,7 @@ def test_apex_gradient_wrt_design_matches_central_differences(space):
     τ_p = 45 N·m: every component of the exact gradient (IDAS forward sensitivities through p(d) and x0(d))
     vs central differences at rtol 1e-8.  Measured: agreement to ≤ 1e-3 of each component (mass_position
     needs h = 5e-4: its second derivative is large)."""
-    ev = JumpEvaluator(space, rtol=1e-8, atol=1e-11)
+    ev = JumpEvaluator(space, rtol=1e-8, atol=1e-11, robust_checks=False)  # the gradient, not the gates
     d0, tau = space.x0.copy(), 45.0
     e = ev.evaluate(d0, tau, gradient=True)
     g = e.rise_grad
@@ -138,14 +138,17 @@ def test_cli_codesign_rejects_an_unknown_design_variable(capsys):
 @pytest.mark.slow
 def test_small_simultaneous_codesign_improves_the_jump_and_stays_feasible(model):
     """Three variables (κ of the jumping pair, δ, mass position) and τ_p from table 2.2, 6 SLSQP iterations:
-    the rise grows, every constraint group and the certificate hold at the result."""
+    the rise grows, every constraint group and every gating check (certificate, statics, contact
+    robustness of the release) hold at the result."""
     from el_tensegrity.codesign import check, gates, simultaneous
+    from el_tensegrity.codesign.constraints import gates_ok
 
     ev = JumpEvaluator(DesignSpace(model, ("kappa_pair", "prestrain", "mass_position")))
     r = simultaneous(ev, max_iter=6, progress=False)
     assert r.rise_m > r.start_rise_m + 0.02
     assert all(g["ok"] for g in check(r.evaluation).values())
-    assert gates(r.evaluation)["certificate"]["ok"]
+    assert gates(r.evaluation)["certificate"]["ok"] and "contact_robust" in gates(r.evaluation)
+    assert gates_ok(r.evaluation)
 
 
 @pytest.mark.slow
