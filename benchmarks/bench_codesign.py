@@ -4,7 +4,10 @@ and the peak torque) and the solve time and iterations of each method on the sam
 Figures (JSON lines via ``benchmarks/run.py --only codesign``; medians; the machine is shared):
 
 * ``codesign_eval_s[value]`` — one ramp-and-release evaluation of table 2.2 at 50 N·m: relaxed and
-  compressed equilibria, the push-off (compiled IDAS, rtol 1e-6) and every constraint output, no gradient.
+  compressed equilibria, the push-off (compiled IDAS, rtol 1e-6) and every constraint output, no gradient
+  (``robust_checks=False``).
+* ``codesign_eval_s[value+robustness]`` — the same with the robustness checks of the default evaluator
+  (six release jumps with a contact stiffness ×0.5 / ×2, the held robot's least-damped modes).
 * ``codesign_eval_s[gradient]`` — the same with the Jacobian of every output w.r.t. the 7 design variables
   and τ_p (IDAS forward sensitivities, 8 directions, + the implicit-function theorem on the statics);
   ``ratio`` = value ÷ gradient cost.
@@ -30,17 +33,22 @@ def run(quick: bool) -> list[dict]:
     rep = 1 if quick else 3
     m = et.build_model(fidelity="jointed", ground=True)
     out = []
-    ev = JumpEvaluator(DesignSpace(m))
+    ev = JumpEvaluator(DesignSpace(m), robust_checks=False)
     d0 = ev.space.x0
     ev.evaluate(d0, 50.0, gradient=False)  # warm: libraries, solvers, the push-off duration
     t_val = median_time(lambda: ev.evaluate(d0, 50.0, gradient=False), repeat=rep)
     t_grad = median_time(lambda: ev.evaluate(d0, 50.0, gradient=True), repeat=rep)
     out.append({"name": "codesign_eval_s[value]", "value": t_val, "unit": "s"})
+    evr = JumpEvaluator(DesignSpace(m), robust_checks=True)
+    evr.evaluate(d0, 50.0, gradient=False)  # warm: the linearisation Function of the settling modes
+    t_rob = median_time(lambda: evr.evaluate(d0, 50.0, gradient=False), repeat=rep)
+    out.append({"name": "codesign_eval_s[value+robustness]", "value": t_rob, "unit": "s", "baseline": t_val,
+                "ratio": t_val / t_rob})
     out.append({"name": "codesign_eval_s[gradient]", "value": t_grad, "unit": "s", "baseline": t_val,
                 "ratio": t_val / t_grad, "n_directions": ev.space.n + 1})
     names = ("kappa_pair", "prestrain", "mass_position")
     for method, fn in (("simultaneous", simultaneous), ("nested", nested)):
-        e = JumpEvaluator(DesignSpace(m, names))
+        e = JumpEvaluator(DesignSpace(m, names), robust_checks=False)  # comparable with earlier records
         t0 = time.perf_counter()
         r = fn(e, max_iter=2 if quick else 4, progress=False)
         out.append({"name": f"codesign_solve_s[{method}]", "value": time.perf_counter() - t0, "unit": "s",
