@@ -10,7 +10,7 @@ import el_tensegrity as et
 from el_tensegrity.control.profile_io import TorqueProfile, load_profile, save_profile
 from el_tensegrity.ocp import (Actuator, JumpOCP, JumpProfile, best_jump, single_shooting, solve_nlp,
                                violation_report)
-from el_tensegrity.ocp.actuators import envelope_rows, envelope_violation, torque_bound_violation
+from el_tensegrity.ocp.actuators import applied_torque, envelope_violation, torque_bound_violation
 from el_tensegrity.ocp.constraints import ConstraintSet
 from el_tensegrity.ocp.transcription import multiple_shooting
 
@@ -32,20 +32,31 @@ def test_envelope_check_on_the_torque_speed_line():
     assert brake["max_braking_power_W"] == pytest.approx(200.0)
 
 
-def test_envelope_rows_agree_with_the_exact_check():
-    import casadi as ca
-
+def test_applied_torque_is_the_command_clipped_to_the_envelope():
     ts, w0, pm = 100.0, 4.0, 150.0
     rng = np.random.default_rng(1)
-    # |τ| ≤ τ_stall (the rows also imply it when braking; every motor has τ_max ≤ τ_stall)
-    tau, om = rng.uniform(-99, 99, 400), rng.uniform(-8, 8, 400)
-    rows = envelope_rows(ca.DM(tau), ca.DM(-om), ts, w0, pm)
-    line = np.asarray(rows["motor_speed_line"][0]).ravel()
-    power = np.asarray(rows["motor_power"][0]).ravel()
-    for k in range(tau.size):
+    u, om = rng.uniform(-120, 120, 2000), rng.uniform(-12, 12, 2000)
+    tau = applied_torque(u, om, ts, w0, pm)
+    # the applied torque never leaves the envelope, has the command's sign and is never larger
+    for k in range(u.size):
         ev = envelope_violation([tau[k]], [om[k]], ts, w0, pm)
-        assert (line[k] <= 1e-12) == (ev["speed_line_Nm"] == 0.0)
-        assert (abs(power[k]) <= 1.0) == (ev["power_W"] == 0.0)
+        assert ev["speed_line_Nm"] <= 1e-12 and ev["power_W"] <= 1e-9, (u[k], om[k], tau[k], ev)
+    assert np.all(tau * u >= 0) and np.all(np.abs(tau) <= np.abs(u))
+    # inside the envelope (with a margin for the power term's ε) it is the command itself, exactly
+    inside = np.array([envelope_violation([x], [w], ts * 0.999, w0 * 0.999, pm * 0.999)["speed_line_Nm"] == 0
+                       and envelope_violation([x], [w], ts * 0.999, w0 * 0.999, pm * 0.999)["power_W"] == 0
+                       and abs(x) <= ts * 0.999 for x, w in zip(u, om)])
+    assert inside.sum() > 100 and np.array_equal(tau[inside], u[inside])
+    # outside it the motor delivers its limit: the line (driving) or the power bound, whichever is lower
+    s = -om
+    line = ts * np.maximum(1 - np.where(u * s > 0, np.abs(s), 0.0) / w0, 0.0)
+    limit = np.minimum(line, pm / np.sqrt(s ** 2 + 1e-6))
+    out = np.abs(u) > limit
+    assert out.sum() > 100
+    np.testing.assert_allclose(np.abs(tau[out]), limit[out], rtol=1e-12, atol=1e-12)
+    # a zero command applies nothing at any speed
+    assert np.all(applied_torque(np.zeros(5), [-50.0, -3.0, 0.0, 3.0, 50.0], ts, w0, pm) == 0.0)
+
 
 
 def test_actuator_bounds_and_bad_input():
@@ -120,6 +131,72 @@ def params():
 def release_ocp(model, params):
     """The small problem: push-off of the release jump, 3 knots, bidirectional ideal motor."""
     return JumpOCP(model, params, phase="release", actuator="bidirectional", motor="ideal", knots=3)
+
+
+def test_envelope_model_is_the_ideal_model_driven_by_the_applied_torque(model, params):
+    """The envelope in the dynamics: the model with ``motor_envelope=True`` driven by a command ``u`` is the
+    ideal-source model driven by the clipped torque ``applied_torque(u, α̇)`` — ẋ and every power — and its
+    structured Jacobian's element sum is its own right-hand side."""
+    from el_tensegrity.model.structure import check, structure
+
+    env = et.build_model(ground=True, motor_envelope=True)
+    assert env.key() != model.key() and "motor_envelope" not in model.key()
+    p = model.parameters(params)
+    vals = model.layout.unpack(p)
+    rng = np.random.default_rng(4)
+    x = np.r_[np.asarray(model.reference_configuration(p)).ravel(), rng.normal(0.0, 3.0, model.nq)]
+    import casadi as ca
+
+    q, v = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nq)
+    alpha_rate = ca.Function("ar", [q, v], [ca.jtimes(model["joint_angles"](q, p), q, v)])
+    om = alpha_rate(x[:model.nq], x[model.nq:]).full().ravel()
+    assert np.max(np.abs(om)) > 5.0  # fast enough that the envelope binds
+    clipped = 0
+    for u in (np.zeros(model.nu), np.full(model.nu, 40.0), rng.uniform(-50, 50, model.nu)):
+        tau = applied_torque(u, om, float(vals["motor_stall_torque"][0]), float(vals["motor_no_load_speed"][0]),
+                             float(vals["motor_power_limit"][0]))
+        clipped += int(np.sum(tau != u))
+        a_env, P_env = (o.full().ravel() for o in env["ode_power"](x, u, p))
+        a_id, P_id = (o.full().ravel() for o in model["ode_power"](x, tau, p))
+        np.testing.assert_allclose(a_env, a_id, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(P_env, P_id, rtol=1e-12, atol=1e-9)
+    assert clipped >= 6
+    assert check(env, structure(env), x, np.full(model.nu, 40.0), p) < 1e-9
+
+
+def test_envelope_holds_at_every_step_of_the_dense_resimulation(model, params):
+    """A command far outside the envelope (30 N·m braking a joint that opens at ~300 rad/s — 9 kW — then
+    30 N·m pushing it open, which a motor above its no-load speed cannot drive at all), re-simulated at rtol
+    1e-9 with output every 0.1 ms: the applied torque respects |τ| ≤ τ_stall (1 − |ω|/ω₀) while driving and
+    |τ ω| ≤ P_max at every sample; the simulator's motor-work quadrature — the integral over every integrator
+    step of the model's motor power — never rises faster than P_max between two samples; it equals the work of
+    the applied torque on the samples (not that of the command), and the power balance holds."""
+    from el_tensegrity.ocp.verify import _sample_checks, resimulate
+
+    ocp = JumpOCP(model, params, phase="release", actuator="bidirectional", motor="envelope", knots=3)
+    assert ocp.model.motor_envelope and not model.motor_envelope
+    z = np.array([0.6, -0.6, 0.6])
+    res, m, _ = resimulate(ocp, z, rtol=1e-9, dt_out=1e-4, after=0.0)
+    s = _sample_checks(ocp, res)
+    vals = model.layout.unpack(ocp.p)
+    p_max = float(vals["motor_power_limit"][0])
+    assert s["samples"] > 400 and s["envelope_in_dynamics"]
+    assert s["max_command_excess_Nm"] > 20.0  # the envelope is active: it removes most of the command
+    assert s["speed_line_Nm"] <= 1e-9 and s["power_W"] <= 1e-6, s
+    assert s["max_braking_power_W"] > 0.9 * p_max  # the motor brakes at its power limit
+    # between samples: the quadrature of the model's motor power over every integrator step
+    dW = np.diff(np.asarray(res.motor_work, float)[:, list(ocp.pair)], axis=0) / np.diff(res.t)[:, None]
+    assert np.max(np.abs(dW)) <= p_max * (1 + 1e-6), np.max(np.abs(dW))
+    # the work is the applied torque's: the trapezoidal rule on the samples against the quadrature (the rule's
+    # error is O(dt²): 1.1 % at 0.1 ms, 5e-4 at 20 µs, 2e-5 at 5 µs — measured — so 10 µs output here)
+    fine = _sample_checks(ocp, resimulate(ocp, z, rtol=1e-9, dt_out=1e-5, after=0.0)[0])
+    assert fine["motor_work_J"] == pytest.approx(s["motor_work_J"], rel=1e-9)
+    assert fine["motor_work_J"] == pytest.approx(fine["motor_work_from_applied_torque_J"], rel=1e-3)
+    cmd = np.asarray(res.u, float)[:, list(ocp.pair)]
+    rate = ocp._probe.map(res.x.shape[0])(res.x.T, ocp.p)[1].full()[list(ocp.pair), :].T
+    w_cmd = np.sum(0.5 * (-(cmd * rate)[1:] - (cmd * rate)[:-1]) * np.diff(res.t)[:, None])
+    assert abs(w_cmd - s["motor_work_J"]) > 10 * abs(s["motor_work_J"]) + 1.0  # the command's would be far off
+    assert res.power_balance_relative < 1e-6
 
 
 def test_gradient_matches_central_differences(release_ocp):
@@ -206,11 +283,8 @@ def test_whole_jump_winding_envelope_verified(model, params):
         assert abs(row["change_rel"]) < 0.02, row
     s = v["samples"]
     assert s["torque_bounds_Nm"] == 0.0
-    # the envelope is constrained at the optimiser's samples; between them the dense output may exceed it by
-    # the curvature of α̇ over a sample interval only
-    vals = model.layout.unpack(r.ocp.p)
-    assert s["speed_line_Nm"] < 0.02 * float(vals["motor_stall_torque"][0])
-    assert s["power_W"] < 0.05 * float(vals["motor_power_limit"][0])
+    # the envelope is in the dynamics: the applied torque respects it at every sample of the dense output
+    assert s["envelope_in_dynamics"] and s["speed_line_Nm"] <= 1e-9 and s["power_W"] <= 1e-6, s
     assert v["power_balance_relative"] < 1e-6
 
 

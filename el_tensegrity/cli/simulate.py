@@ -148,7 +148,9 @@ def _run_profile(args) -> int:
         check_output(args.json, "--json")
     if args.plot:
         check_output(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
-    model = build_model(icosahedron(), prof.model.get("fidelity", args.fidelity), ground=True)
+    # an optimum of the envelope motor is a command the motor clips to its envelope: replay it on that model
+    model = build_model(icosahedron(), prof.model.get("fidelity", args.fidelity), ground=True,
+                        motor_envelope=bool(prof.model.get("motor_envelope", False)))
     prof.check_motors(model.nu)
     p = model.parameters(params)
     face = tuple(prof.start.get("face") or (0, 2, 5))

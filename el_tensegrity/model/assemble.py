@@ -44,7 +44,7 @@ from .dissipation import DAMPING_PARAMETERS, DISSIPATION_TERMS, STRUCTURAL_DAMPI
 from .energies import POTENTIAL_TERMS
 from .inertia import Inertia
 from .kinematics import Kinematics
-from .motors import motor_force, motor_power
+from .motors import applied_torque, motor_force, motor_power
 from .options import CABLE_LAWS, FIDELITIES, check_option
 from ..params.layout import ParameterLayout, make_layout, parameter_vector
 from ..topology import Topology, icosahedron
@@ -73,8 +73,9 @@ class Model:
     """
 
     def __init__(self, topology: Topology, fidelity: Fidelity, cable_law: str, ground: bool,
-                 member_contact: bool = False):
+                 member_contact: bool = False, motor_envelope: bool = False):
         self.topology = topology
+        self.motor_envelope = bool(motor_envelope)
         self.fidelity = fidelity
         self.cable_law = cable_law
         self.ground = ground
@@ -111,7 +112,9 @@ class Model:
         self.V = sum(self.potentials.values())
         # potential terms whose force enters f in closed form instead of by AD of their energy
         self.closed_form_forces = {"member_contact": self.members.elastic_force}
-        self.Q_motor = motor_force(kin)
+        # the torque the motors apply: u, or u clipped to the motor envelope (motor_envelope=True)
+        self.tau = applied_torque(kin, self.motor_envelope)
+        self.Q_motor = motor_force(kin, self.tau)
         self.f = self._forces()
 
         elimination = eliminate_multipliers(kin, self.inertia.blocks, rigid_member_constraints(kin, par),
@@ -171,7 +174,7 @@ class Model:
         qvp = {"q": q, "v": v, "p": p}
         xdot = ca.vertcat(v, self.a)
         powers = [d.power for d in self.dissipative.values()]
-        motor = motor_power(kin)
+        motor = motor_power(kin, self.tau)
         ground = self.ground_contact
         F = self._function
         F("ode", "ẋ = [v; a] of the constrained system (multipliers eliminated)",
@@ -202,7 +205,7 @@ class Model:
         F("momentum", "linear (kg·m/s) and angular momentum about the origin (kg·m²/s)", qvp,
           {"linear": linear, "angular": angular})
         F("dissipation", "power dissipated by every mechanism (W, ≥ 0)", qvp, dict(zip(DISSIPATION_TERMS, powers)))
-        F("motor_power", "power delivered by every motor, −u α̇ (W)", {"q": q, "v": v, "u": u, "p": p},
+        F("motor_power", "power delivered by every motor, −τ α̇ (W; τ the applied torque)", {"q": q, "v": v, "u": u, "p": p},
           {"power": motor})
         F("contact", "ground normal force (N) and penetration depth (m) of every node", qvp,
           {"normal_force": ground.normal_force if ground else ca.SX.zeros(self.n_nodes),
@@ -258,6 +261,8 @@ class Model:
         return {
             "fidelity": self.fidelity, "cable_law": self.cable_law, "ground": self.ground,
             "member_contact": self.member_contact,
+            # only when on: the default model's key (and its compiled code) is unchanged
+            **({"motor_envelope": True} if self.motor_envelope else {}),
             "legs": t.legs, "bars": t.bars, "cables": t.cables, "pairs": t.pairs,
             "nodes": np.round(t.nodes, 12).tolist(),
         }
@@ -304,7 +309,8 @@ class Model:
 
 
 def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed", *,
-                cable_law: str = "exact", ground: bool = False, member_contact: bool | None = None) -> Model:
+                cable_law: str = "exact", ground: bool = False, member_contact: bool | None = None,
+                motor_envelope: bool = False) -> Model:
     """Build the symbolic model.
 
     Parameters
@@ -322,6 +328,14 @@ def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed"
         include the member–member contact penalty between every pair of solid segments that
         share no node (:mod:`el_tensegrity.model.contact`).  Default: the value of ``ground`` (contact
         models are the simulation models; the free-space models used for model-level checks stay small).
+    motor_envelope
+        ``False`` (default): the input ``u`` is the applied torque (an ideal torque source; plain
+        simulation is unchanged).  ``True``: ``u`` is the *commanded* torque and every motor applies it
+        clipped to its DC gear-motor envelope at the joint's speed — torque–speed line, stall torque, power
+        bound, from the runtime parameters ``motor_stall_torque``, ``motor_no_load_speed``,
+        ``motor_power_limit`` (:mod:`el_tensegrity.model.motors`); force, motor power and the power
+        balance use the applied torque.  The optimal-control problem builds its models with it
+        (``Params.motor_envelope = "envelope"``).
     """
     if topology is None:
         topology = icosahedron()
@@ -331,4 +345,6 @@ def build_model(topology: Topology | None = None, fidelity: Fidelity = "jointed"
     check_option("cable_law", cable_law, CABLE_LAWS)
     if member_contact is None:
         member_contact = bool(ground)
-    return Model(topology, fidelity, cable_law, bool(ground), bool(member_contact))
+    if not isinstance(motor_envelope, (bool, np.bool_)):
+        raise TypeError(f"motor_envelope = {motor_envelope!r} is not allowed: True or False")
+    return Model(topology, fidelity, cable_law, bool(ground), bool(member_contact), bool(motor_envelope))

@@ -147,9 +147,10 @@ def _elements(model) -> list[tuple]:
             D_joint = 0.5 * par("joint_damping")[k] * rate ** 2
             D_roll = 0.5 * par("roll_damping")[k] * kin.phi_rate[k] ** 2
             qs = ca.vertcat(*[_node_vec(q, n) for n in nodes])
-            motor = -ca.jacobian(alpha, qs).T * u[k]
+            tau = model.tau[k]  # the applied torque: u[k], or u[k] clipped to the motor envelope at α̇
+            motor = -ca.jacobian(alpha, qs).T * tau
             powers = {row["joint_damping"]: 2 * D_joint, row["roll_damping"]: 2 * D_roll,
-                      len(DISSIPATION_TERMS) + k: -u[k] * rate}
+                      len(DISSIPATION_TERMS) + k: -tau * rate}
             out.append(("leg", nodes, [k], force(V, D_joint + D_roll, nodes, motor), powers, k, t.n_legs))
 
     gc = model.ground_contact

@@ -1,4 +1,4 @@
-r"""Actuator models of the joint motors and the DC gear-motor envelope, as constraints on torque and joint speed.
+r"""Actuator models of the joint motors and the DC gear-motor envelope (written into the dynamics) and their checks.
 
 Sign conventions (as the model's motors, :mod:`el_tensegrity.model.motors`): a torque ``τ > 0`` closes the
 joint (decreases the interior angle α); ``s = −α̇`` is the *closing speed* (rad/s, > 0 while the joint
@@ -16,20 +16,23 @@ instant:
 
 * the torque–speed line in the driving quadrant (``τ s > 0``, the motor turning the joint the way its torque
   acts): ``|τ| ≤ τ_stall (1 − |s|/ω₀)`` — the supply voltage limits the current the back-EMF leaves; above
-  the no-load speed ``ω₀`` the motor cannot drive at all.  Written without a case split as
+  the no-load speed ``ω₀`` the motor cannot drive at all; when braking ``|τ| ≤ τ_stall``;
+* the power bound in both quadrants: ``|τ s| ≤ P_max`` (driving and braking).
 
-      g_line = τ̂₊ (τ̂₊ + ŝ₊ − 1) + τ̂₋ (τ̂₋ + ŝ₋ − 1) ≤ 0,    τ̂ = τ/τ_stall,  ŝ = s/ω₀,  x₊ = max(x, 0), x₋ = max(−x, 0),
+It is **written into the dynamics**: the OCP integrates a model built with ``motor_envelope=True``
+(:func:`model_for`), whose motors apply the commanded profile clipped to the envelope at the present joint
+speed (:func:`el_tensegrity.model.motors.saturate`).  The envelope then holds at every integrator step — the
+motor physically cannot leave it — and the motor work and the power balance are those of the applied torque.
+The optimiser commands a torque profile inside the torque bounds; where the command exceeds the envelope the
+motor delivers the envelope, and the objective's gradient with respect to the excess is zero (a commanded
+torque the motor cannot deliver buys nothing).  :func:`envelope_violation` is the exact check of the applied
+torque on output samples (the verification's).
 
-  which is the line for the quadrant the torque is in (``τ̂₊ > 0`` only for ``τ > 0``, then ``ŝ₊ > 0`` only
-  while driving), admits ``τ = 0`` at any speed (a free-wheeling or disengaged motor) and is continuously
-  differentiable in ``τ``; when braking it reduces to ``|τ| ≤ τ_stall``, which the torque bound implies
-  for every real gear-motor (``τ_max ≤ τ_stall``);
-* the power bound in both quadrants: ``−1 ≤ τ s / P_max ≤ 1`` (driving and braking).
-
-``ideal`` leaves only the bounds: an ideal source can pump kilowatts into the legs within milliseconds, so an
-optimum found with it is not a physical motor's.  The envelope values live in the runtime parameter vector
-(``motor_stall_torque``, ``motor_no_load_speed``, ``motor_power_limit``; the bound in ``motor_torque_limit``), so
-co-design can vary them without rebuilding anything.  Default figures: ``docs/ocp.md`` ("The motor").
+``ideal`` leaves only the bounds (and a model whose applied torque is the command): an ideal source can pump
+kilowatts into the legs within milliseconds, so an optimum found with it is not a physical motor's.  The
+envelope values live in the runtime parameter vector (``motor_stall_torque``, ``motor_no_load_speed``,
+``motor_power_limit``; the bound in ``motor_torque_limit``), so co-design can vary them without rebuilding
+anything.  Default figures: ``docs/ocp.md`` ("The motor").
 """
 
 from __future__ import annotations
@@ -39,7 +42,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["Actuator", "ACTUATORS", "MOTOR_MODELS", "envelope_rows", "envelope_violation", "torque_bound_violation"]
+__all__ = ["Actuator", "ACTUATORS", "MOTOR_MODELS", "applied_torque", "envelope_violation", "model_for",
+           "torque_bound_violation"]
 
 ACTUATORS = ("winding", "bidirectional")
 MOTOR_MODELS = ("envelope", "ideal")
@@ -83,18 +87,27 @@ def motor_entries(layout, p):
                  for n in ("motor_torque_limit", "motor_stall_torque", "motor_no_load_speed", "motor_power_limit"))
 
 
-def envelope_rows(tau, s, tau_stall, omega0, p_max) -> dict:
-    """Constraint rows of the envelope for torques ``tau`` and closing speeds ``s`` (CasADi expressions of the
-    same shape): ``{"motor_speed_line": (g, lb, ub), "motor_power": (g, lb, ub)}`` with ``g`` normalised
-    (dimensionless, see the module docstring)."""
-    th, sh = tau / tau_stall, s / omega0
-    tp, tm = ca.fmax(th, 0), ca.fmax(-th, 0)
-    sp, sm = ca.fmax(sh, 0), ca.fmax(-sh, 0)
-    line = tp * (tp + sp - 1) + tm * (tm + sm - 1)
-    power = tau * s / p_max
-    n = tau.numel()
-    return {"motor_speed_line": (ca.vec(line), -np.inf * np.ones(n), np.zeros(n)),
-            "motor_power": (ca.vec(power), -np.ones(n), np.ones(n))}
+def model_for(model, envelope: bool):
+    """``model`` if its motors already are what ``envelope`` asks for (``model.motor_envelope``), else its twin
+    built with the same options and ``motor_envelope=envelope``."""
+    if bool(getattr(model, "motor_envelope", False)) == bool(envelope):
+        return model
+    from ..model import build_model
+
+    return build_model(model.topology, model.fidelity, cable_law=model.cable_law, ground=model.ground,
+                       member_contact=model.member_contact, motor_envelope=bool(envelope))
+
+
+def applied_torque(u, omega, tau_stall: float, omega0: float, p_max: float) -> np.ndarray:
+    """The torque a motor with the envelope applies (N·m) for commanded torques ``u`` at joint speeds ``omega``
+    (= α̇, rad/s; arrays of the same shape): the model's own formula
+    (:func:`el_tensegrity.model.motors.saturate`), evaluated numerically."""
+    from ..model.motors import saturate
+
+    u = np.asarray(u, float)
+    s = -np.asarray(omega, float)
+    out = saturate(ca.DM(u.reshape(-1, 1)), ca.DM(s.reshape(-1, 1)), tau_stall, omega0, p_max)
+    return np.asarray(out.full(), float).reshape(u.shape)
 
 
 def envelope_violation(tau, omega, tau_stall: float, omega0: float, p_max: float) -> dict:

@@ -190,7 +190,8 @@ class BestJump:
         return TorqueProfile(tab.t, tab.U, motor_labels(ocp.model.topology), start,
                              ocp.params.to_dict() if ocp.params is not None else None,
                              {"fidelity": ocp.model.fidelity, "ground": bool(ocp.model.ground),
-                              "member_contact": bool(ocp.model.member_contact)},
+                              "member_contact": bool(ocp.model.member_contact),
+                              "motor_envelope": bool(ocp.model.motor_envelope)},
                              jsonable(metrics), jsonable({"producer": "el_tensegrity.ocp.best_jump",
                                                           "problem": ocp.describe(), "solver": self.solver,
                                                           "converged": self.converged}),
@@ -260,7 +261,8 @@ def best_jump(model, params, *, phase: str = "whole", actuator: str | None = Non
                 raise ValueError("a parallel multi-start needs params as a Params (workers rebuild the problem)")
             spec = ProblemSpec(ocp.params.to_dict(), dict(ocp.init_kw), transcription, sensitivities,
                                {"fidelity": ocp.model.fidelity, "ground": bool(ocp.model.ground),
-                                "member_contact": bool(ocp.model.member_contact)})
+                                "member_contact": bool(ocp.model.member_contact),
+                                "motor_envelope": bool(ocp.model.motor_envelope)})
             futs = {executor.submit(_remote_start, spec, zs[i], solve_kw, f"start {i + 1}"): i for i in range(1, len(zs))}
             for f, i in futs.items():
                 try:

@@ -43,7 +43,7 @@ from ..params import Params
 from ..sim import IntegratorOptions, guard, integrator, output_fractions
 from ..statics import get_solver
 from ..topology import DEFAULT_FACE
-from .actuators import Actuator, envelope_rows
+from .actuators import Actuator, model_for
 from .constraints import ConstraintSet
 from .profile import JumpProfile
 
@@ -143,15 +143,16 @@ class JumpOCP:
             raise ValueError(f"no_slip = {no_slip!r} is not allowed: None or a slip speed > 0 (m/s)")
         if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
             raise ValueError(f"samples = {samples!r} is not allowed: an integer >= 1 (outputs per knot interval)")
-        self.model = model
         self.params = params if isinstance(params, Params) else None
+        self.actuator = Actuator.from_params(self.params, actuator, motor) if self.params is not None \
+            else Actuator(actuator or "winding", motor or "envelope")
+        # the envelope is written into the dynamics: the motor applies the commanded torque clipped to it
+        self.model = model = model_for(model, self.actuator.envelope)
         self.face = tuple(int(i) for i in face)
         pair = model.topology.jumping_pair(self.face)
         if pair is None:
             raise ValueError(f"face = {self.face} is not allowed: it has no jumping pair (choose an open face)")
         self.pair = tuple(int(k) for k in pair)
-        self.actuator = Actuator.from_params(self.params, actuator, motor) if self.params is not None \
-            else Actuator(actuator or "winding", motor or "envelope")
         self.profile = JumpProfile("whole" if phase == "whole" else phase, int(knots), tuple(wind_up_fractions),
                                    tuple(push_off), 1 if symmetric else 2)
         self.phase = self.profile.phase
@@ -279,19 +280,12 @@ class JumpOCP:
                            out["motor_work"][:, -1])
 
     def path_rows(self, cs: ConstraintSet, so: StageOutput, p, stance: bool = True) -> None:
-        """Append the path-constraint rows of one stage's samples to ``cs``."""
+        """Append the path-constraint rows of one stage's samples to ``cs``.  The motor envelope needs no
+        rows: it is in the dynamics (the model's applied torque, :mod:`el_tensegrity.model.motors`), so it holds
+        at every instant of the integration, not only at the samples."""
         N = so.X.shape[1]
         alpha, rate, zj, zmin, fn, vt2 = self._probe.map(N)(so.X, p)
         lay = self.model.layout
-        if self.actuator.envelope:
-            rows = [k for k in self.pair]
-            tau = so.U[rows, :]
-            s = -rate[rows, :]
-            tau_stall = p[lay.slice("motor_stall_torque")]
-            omega0 = p[lay.slice("motor_no_load_speed")]
-            p_max = p[lay.slice("motor_power_limit")]
-            for name, (g, lb, ub) in envelope_rows(tau, s, tau_stall, omega0, p_max).items():
-                cs.add(name, g, lb, ub)
         a_max, a_min = p[lay.slice("joint_max")], p[lay.slice("joint_min")]
         tol = self.joint_limit_tolerance
         cs.add("joint_angle_limits", ca.vertcat(ca.vec(alpha - a_max), ca.vec(a_min - alpha)), -np.inf, tol, "rad")
