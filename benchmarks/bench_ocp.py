@@ -2,17 +2,22 @@
 solve time and iterations per transcription, cold (problem built beforehand, build excluded) and warm-started
 from the optimum of a nearby parameter set.
 
-Figures (JSON lines via ``benchmarks/run.py``; medians; the machine is shared — the load average at the start
+Figures (JSON lines via ``benchmarks/run.py``; medians over 2 (``--quick``) or 3 runs, ``runs`` beside; the machine is shared — the load average at the start
 is recorded in every figure as ``load``):
 
 * ``ocp_objective_s[release,k3]`` — one evaluation of objective + every constraint row (one integration);
-* ``ocp_gradient_s[forward]`` / ``[adjoint]`` — the objective's gradient through IDAS forward sensitivities
-  (n_z directions) and through one adjoint (reverse) sweep; ``ratio`` = forward ÷ adjoint;
+* ``ocp_gradient_s[forward]`` / ``[adjoint]`` — the gradient of a scalar objective Function of its own
+  (objective only, no constraint rows) through IDAS forward sensitivities (n_z directions) and through one
+  adjoint (reverse) sweep; ``ratio`` = forward ÷ adjoint, ``agreement_rel`` the largest difference of the two
+  gradients relative to the largest component;
 * ``ocp_jacobian_s[forward]`` — objective and the whole constraint Jacobian (what IPOPT asks for each iterate);
 * ``ocp_solve_s[release,single,cold]`` / ``[release,multiple,cold]`` (multiple not with ``--quick``) — the
   default solver (SLSQP) from the plain release, ``iterations`` beside; target 30 s;
 * ``ocp_solve_s[release,single,warm]`` — after the torsion stiffness is changed by +2 %: the new start state
   and the previous optimum as the start; target 5 s;
+* ``ocp_jacobian_s[forward,rtol1e-4]``, ``ocp_solve_s[release,single,cold,rtol1e-4]`` / ``[...,warm,rtol1e-4]``
+  — the speed lever of a looser integration (rtol 1e-4, atol 1e-6), with the optimum's apex re-simulated at
+  rtol 1e-9 (``apex_error_rel``; the lever is admissible only within 0.5 %);
 * ``ocp_solve_s[whole,single,cold]`` (not with ``--quick``) — the whole jump (wind-up + release), winding
   actuator with the envelope, 5 knots per phase, from the best ramp-and-release; target 300 s.
 """
@@ -28,6 +33,12 @@ def _load():
         return round(os.getloadavg()[0], 2)
     except OSError:
         return None
+
+
+def _median(v):
+    import statistics
+
+    return statistics.median(v)
 
 
 def run(quick: bool) -> list[dict]:
@@ -48,26 +59,38 @@ def run(quick: bool) -> list[dict]:
     par = ocp.par
     t = median_time(lambda: tr.nlp.fg(z, par), repeat=rep)
     out.append({"name": "ocp_objective_s[release,k3]", "value": t, "unit": "s", "load": _load()})
-    zs, ps = ca.MX.sym("z", 3), ca.MX.sym("par", par.size)
-    f = tr.nlp.fg(zs, ps)[0]
-    g_fwd = ca.Function("g_fwd", [zs, ps], [ca.jacobian(f, zs)], {"ad_weight": 0, "ad_weight_sp": 0})
-    g_adj = ca.Function("g_adj", [zs, ps], [ca.gradient(f, zs)], {"ad_weight": 1, "ad_weight_sp": 1})
-    tf = median_time(lambda: g_fwd(z, par), repeat=rep)
-    ta = median_time(lambda: g_adj(z, par), repeat=rep)
-    out.append({"name": "ocp_gradient_s[forward]", "value": tf, "unit": "s", "load": _load()})
-    out.append({"name": "ocp_gradient_s[adjoint]", "value": ta, "unit": "s", "baseline": tf, "ratio": tf / ta,
-                "load": _load()})
+    # the objective's gradient alone: a scalar objective Function of its own (one output, so reverse mode is one
+    # adjoint sweep and forward mode n_z directions), differentiated with each mode forced by its AD weight
+    gz, gpar, J, _, _ = ocp.single_shooting_graph()
+    grads = {}
+    for mode, w in (("forward", 0.0), ("adjoint", 1.0)):
+        F = ca.Function(f"objective_{mode}", [gz, gpar], [-J], {"ad_weight": w, "ad_weight_sp": w})
+        zs, ps = ca.MX.sym("z", gz.numel()), ca.MX.sym("par", par.size)
+        G = ca.Function(f"gradient_{mode}", [zs, ps], [ca.jacobian(F(zs, ps), zs)])
+        grads[mode] = G(z, par).full().ravel()
+        t = median_time(lambda: G(z, par), repeat=rep)
+        row = {"name": f"ocp_gradient_s[{mode}]", "value": t, "unit": "s", "directions": gz.numel() if w == 0 else 1,
+               "load": _load()}
+        if mode == "adjoint":
+            row.update({"baseline": grads_t, "ratio": grads_t / t,
+                        "agreement_rel": float(np.max(np.abs(grads["adjoint"] - grads["forward"]))
+                                               / np.max(np.abs(grads["forward"])))})
+        grads_t = t
+        out.append(row)
     tj = median_time(lambda: tr.nlp.jac(z, par), repeat=rep)
     out.append({"name": "ocp_jacobian_s[forward]", "value": tj, "unit": "s", "rows": tr.nlp.ng + 1, "load": _load()})
 
     # cold solves (build excluded: the NLP Functions exist; the first call's setup is inside the timing)
     z0 = ocp.ramp_and_release(0.0)
     for kind in ("single",) if quick else ("single", "multiple"):
-        r = best_jump(model, params, ocp=ocp, transcription=kind, max_iter=15, verify=False, progress=False)
+        runs = [best_jump(model, params, ocp=ocp, transcription=kind, max_iter=15, verify=False, progress=False)
+                for _ in range(rep if kind == "single" else 1)]
+        r = runs[-1]
         s = r.solver
-        out.append({"name": f"ocp_solve_s[release,{kind},cold]", "value": s["wall_time_s"], "unit": "s",
-                    "iterations": s["iterations"], "status": s["status"], "objective_m": r.objective,
-                    "baseline_m": r.baseline["objective"], "target": 30.0, "load": _load()})
+        out.append({"name": f"ocp_solve_s[release,{kind},cold]", "value": _median([q.solver["wall_time_s"] for q in runs]),
+                    "unit": "s", "runs": len(runs), "iterations": s["iterations"], "status": s["status"],
+                    "objective_m": r.objective, "baseline_m": r.baseline["objective"], "target": 30.0,
+                    "load": _load()})
         if kind == "single":
             z_opt = r.z
     # warm: nearby parameters (torsion stiffness +2 %), start from the previous optimum
@@ -75,13 +98,39 @@ def run(quick: bool) -> list[dict]:
     vals = {k: v.copy() for k, v in vals.items()}
     vals["joint_stiffness"] = vals["joint_stiffness"] * 1.02
     ocp.set_parameters(model.layout.pack(vals))
-    t0 = time.perf_counter()
-    sol = solve_nlp(tr.nlp, ocp.par, z_opt, solver="scipy-slsqp", max_iter=15, progress=False)
-    out.append({"name": "ocp_solve_s[release,single,warm]", "value": time.perf_counter() - t0, "unit": "s",
-                "iterations": sol.iterations, "status": sol.status, "objective_m": -sol.f, "target": 5.0,
-                "load": _load()})
+    sols = [solve_nlp(tr.nlp, ocp.par, z_opt, solver="scipy-slsqp", max_iter=15, progress=False) for _ in range(rep)]
+    sol = sols[-1]
+    out.append({"name": "ocp_solve_s[release,single,warm]", "value": _median([q.wall_time_s for q in sols]),
+                "unit": "s", "runs": rep, "iterations": sol.iterations, "status": sol.status, "objective_m": -sol.f,
+                "target": 5.0, "load": _load()})
     ocp.set_parameters(params)
     del z0
+    # speed lever: a looser integration tolerance (rtol 1e-4 instead of 1e-5), accepted only where the optimum
+    # re-simulated at rtol 1e-9 reproduces its predicted apex within 0.5 % (``apex_error_rel``)
+    from el_tensegrity.ocp.verify import resimulate
+    from el_tensegrity.sim import IntegratorOptions
+
+    loose = JumpOCP(model, params, phase="release", actuator="bidirectional", motor="ideal", knots=3,
+                    options=IntegratorOptions(rtol=1e-4, atol=1e-6))
+    tl = single_shooting(loose)
+    t = median_time(lambda: tl.nlp.jac(z, par), repeat=rep)
+    out.append({"name": "ocp_jacobian_s[forward,rtol1e-4]", "value": t, "unit": "s", "baseline": tj, "ratio": tj / t,
+                "load": _load()})
+    r = best_jump(model, params, ocp=loose, max_iter=15, verify=False, progress=False)
+    _, m, _ = resimulate(loose, r.z, rtol=1e-9)
+    out.append({"name": "ocp_solve_s[release,single,cold,rtol1e-4]", "value": r.solver["wall_time_s"], "unit": "s",
+                "iterations": r.solver["iterations"], "status": r.solver["status"], "objective_m": r.objective,
+                "resimulated_m": m["apex_rise_m"], "apex_error_rel": m["apex_rise_m"] / r.objective - 1,
+                "target": 30.0, "load": _load()})
+    vals = model.layout.unpack(loose.p)
+    vals = {k: v.copy() for k, v in vals.items()}
+    vals["joint_stiffness"] = vals["joint_stiffness"] * 1.02
+    loose.set_parameters(model.layout.pack(vals))
+    t0 = time.perf_counter()
+    sol = solve_nlp(tl.nlp, loose.par, r.z, solver="scipy-slsqp", max_iter=15, progress=False)
+    out.append({"name": "ocp_solve_s[release,single,warm,rtol1e-4]", "value": time.perf_counter() - t0, "unit": "s",
+                "iterations": sol.iterations, "status": sol.status, "objective_m": -sol.f, "target": 5.0,
+                "load": _load()})
     if not quick:
         whole = JumpOCP(model, params, phase="whole", knots=5)
         r = best_jump(model, params, ocp=whole, max_iter=20, verify=False, progress=False)

@@ -3,6 +3,7 @@
     python ocp/best_jump.py                       # winding actuator, DC-motor envelope, whole jump
     python ocp/best_jump.py --table --out ocp/results   # the docs/ocp.md table: three actuator models
     python ocp/best_jump.py --knots 3 5 7 --out ocp/results   # knot convergence
+    python ocp/best_jump.py --phase release --starts 4 --workers 2 --out ocp/results   # seeded multi-start
 
 :func:`build` returns the problem (a :class:`el_tensegrity.ocp.JumpOCP`) for tests and notebooks;
 :func:`solve` runs :func:`el_tensegrity.ocp.best_jump` on it; :func:`table` the three actuator models of
@@ -51,7 +52,7 @@ def run_case(model, params, actuator, motor, knots, out: Path | None, max_iter=2
            "optimised": traces(ocp, res.z), "baseline": traces(ocp, res.baseline["z"])}
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        stem = f"{phase}_{actuator}_{motor}_k{knots}"
+        stem = f"{phase}_{actuator}_{motor}_k{knots}" + (f"_s{starts}" if starts > 1 else "")
         save_profile(out / f"{stem}.profile.json", res.profile)
         write_json_atomic(out / f"{stem}.json", jsonable(row))
     return row
@@ -71,6 +72,9 @@ def main(argv=None) -> int:
     ap.add_argument("--knots", type=int, nargs="+", default=[5])
     ap.add_argument("--max-iter", type=int, default=25)
     ap.add_argument("--starts", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    ap.add_argument("--workers", type=int, default=0,
+                    help="run the further starts in a spawn process pool of this many workers (0: serially)")
     ap.add_argument("--solver", default="scipy-slsqp", choices=("scipy-slsqp", "ipopt"))
     ap.add_argument("--wind-up-max", type=float, default=2.0, help="upper bound of the wind-up duration (s)")
     ap.add_argument("--out", type=Path, default=None)
@@ -79,18 +83,30 @@ def main(argv=None) -> int:
     params = et.preset("optimal")
     t0 = time.perf_counter()
     rows = []
+    executor = None
+    if a.workers > 0 and a.starts > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        executor = ProcessPoolExecutor(a.workers, mp_context=multiprocessing.get_context("spawn"))
     for k in a.knots:
         cases = TABLE_CASES if a.table else ((a.actuator, a.motor),)
         for act, mot in cases:
             row = run_case(model, params, act, mot, k, a.out, a.max_iter, a.starts, a.phase,
-                           wind_up_max=a.wind_up_max, solver=a.solver)
+                           wind_up_max=a.wind_up_max, solver=a.solver, seed=a.seed, executor=executor)
             s = row["summary"]
             rows.append(s)
+            for i, st in enumerate(s["starts"]):
+                print(json.dumps(jsonable({"start": i + 1, "objective_m": st.get("objective"),
+                                           "feasible": st.get("feasible"), "iterations": st.get("iterations"),
+                                           "status": st.get("status"), "error": st.get("error")})), flush=True)
             print(json.dumps(jsonable({"actuator": act, "motor": mot, "knots": k, "converged": s["converged"],
                                        "baseline_m": s["baseline"]["objective"], "predicted_m": s["objective"],
                                        "verified_m": (s["verified"] or {}).get("apex_rise_m"),
                                        "iterations": s["solver"]["iterations"], "status": s["solver"]["status"],
                                        "wall_time_s": s["wall_time_s"]})), flush=True)
+    if executor is not None:
+        executor.shutdown()
     print(json.dumps({"total_wall_time_s": time.perf_counter() - t0}))
     return 0 if all(r["converged"] for r in rows) else 1
 

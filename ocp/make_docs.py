@@ -55,13 +55,31 @@ def main(argv=None) -> int:
                               title=f"{r['phase']} jump, {r['actuator']}/{r['motor']}, {r['knots']} knots/phase")
         conv.append({"label": f"{r['phase']} {r['actuator']}/{r['motor']}", "knots": r["knots"],
                      "predicted_m": s["predicted"]["apex_rise_m"], "verified_m": ver})
+    for r in runs:
+        st = r["summary"].get("starts") or []
+        if len(st) > 1:
+            best = r["summary"].get("best_start")
+            print(f"\nmulti-start: {r['phase']} {r['actuator']}/{r['motor']} k{r['knots']}, {len(st)} starts "
+                  f"(seed {r['summary']['solver'].get('seed')}), best = start {None if best is None else best + 1}")
+            print("| start | from | apex rise (cm) | iterations | feasible | status |")
+            print("|---|---|---|---|---|---|")
+            for i, x in enumerate(st):
+                obj = x.get("objective")
+                ok = obj is not None and np.isfinite(obj)
+                print(f"| {i + 1}{' (best)' if i == best else ''} | {'plain release / ramp' if i == 0 else 'random'} | "
+                      f"{f'{obj * 100:.2f}' if ok else '—'} | {x.get('iterations', '')} | {x.get('feasible')} | "
+                      f"{x.get('status') or x.get('error')} |")
     labels = {c["label"] for c in conv}
     if any(sum(c["label"] == lab for c in conv) > 1 for lab in labels):
         plot_knot_convergence([c for c in conv if sum(d["label"] == c["label"] for d in conv) > 1],
                               a.figures / "ocp_knot_convergence.png", title="apex rise vs knots per phase")
+        print("\n| problem | knots | apex rise (cm) | re-simulated (cm) |")
+        print("|---|---|---|---|")
         for c in sorted(conv, key=lambda c: (c["label"], c["knots"])):
-            v = "" if c["verified_m"] is None else f"{c['verified_m'] * 100:.2f}"
-            print(f"convergence: {c['label']} knots {c['knots']}: {c['predicted_m'] * 100:.2f} cm (re-simulated {v})")
+            if sum(d["label"] == c["label"] for d in conv) < 2:
+                continue
+            v = "" if c["verified_m"] is None else f"{c['verified_m'] * 100:.3f}"
+            print(f"| {c['label']} | {c['knots']} | {c['predicted_m'] * 100:.3f} | {v} |")
     return 0
 
 

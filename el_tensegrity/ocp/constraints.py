@@ -7,9 +7,6 @@ every integrator output sample, not only at the knots):
 ======================  ==================================================================  ==============
 group                   rows                                                                unit of excess
 ======================  ==================================================================  ==============
-``motor_speed_line``    DC-motor torque–speed line in the driving quadrant, per motor and   (normalised)
-                        sample (:mod:`~el_tensegrity.ocp.actuators`)
-``motor_power``         ``|τ s| ≤ P_max`` per motor and sample                              (normalised)
 ``joint_angle_limits``  ``α_min − tol ≤ α ≤ α_max + tol`` for every leg and sample          rad
 ``joint_clearance``     lowest joint height ≥ the clearance bound while in stance           m
 ``no_slip``             (optional) ``F_n (|v_T|² − v_max²) ≤ 0`` for every node and sample  (normalised)
@@ -19,7 +16,9 @@ group                   rows                                                    
 ======================  ==================================================================  ==============
 
 The torque bounds (``0 ≤ τ ≤ τ_max`` / ``|τ| ≤ τ_max``) are bounds on the decision variables (exact for a
-piecewise-linear profile) and reported as the group ``torque_bounds``.
+piecewise-linear profile) and reported as the group ``torque_bounds``.  The DC gear-motor envelope has no rows:
+it is written into the dynamics (:mod:`~el_tensegrity.ocp.actuators`), so it holds at every integrator step by
+construction; the verification checks it on the dense re-simulation.
 """
 
 from __future__ import annotations
@@ -31,8 +30,6 @@ import numpy as np
 __all__ = ["ConstraintGroup", "ConstraintSet", "violation_report", "GROUP_DOCS"]
 
 GROUP_DOCS = {
-    "motor_speed_line": "DC gear-motor torque-speed line in the driving quadrant",
-    "motor_power": "motor power |tau * omega| <= P_max",
     "joint_angle_limits": "every joint angle within its limits (plus the barrier tolerance)",
     "joint_clearance": "lowest joint height >= the clearance bound during stance",
     "no_slip": "stance nodes do not slip",

@@ -251,25 +251,24 @@ def best_jump(model, params, *, phase: str = "whole", actuator: str | None = Non
                          "rebuilds and loads the compiled problem; a thread pool was seen to hang): use a "
                          "ProcessPoolExecutor, a Dask client's executor or executor=None (serial)")
     runs: list = [None] * len(zs)
-    runs[0] = _run_start(tr, zs[0], solve_kw, f"start 1/{len(zs)}")
-    if len(zs) > 1:
-        if executor is None:
-            for i in range(1, len(zs)):
-                runs[i] = _run_start(tr, zs[i], solve_kw, f"start {i + 1}/{len(zs)}")
-        else:
-            if ocp.params is None:
-                raise ValueError("a parallel multi-start needs params as a Params (workers rebuild the problem)")
-            spec = ProblemSpec(ocp.params.to_dict(), dict(ocp.init_kw), transcription, sensitivities,
-                               {"fidelity": ocp.model.fidelity, "ground": bool(ocp.model.ground),
-                                "member_contact": bool(ocp.model.member_contact),
-                                "motor_envelope": bool(ocp.model.motor_envelope)})
-            futs = {executor.submit(_remote_start, spec, zs[i], solve_kw, f"start {i + 1}"): i for i in range(1, len(zs))}
-            for f, i in futs.items():
-                try:
-                    runs[i] = f.result()
-                except Exception as exc:  # noqa: BLE001 - a worker died: recorded, the others go on
-                    runs[i] = {"z0": zs[i], "error": f"{type(exc).__name__}: {exc}", "objective": -math.inf,
-                               "feasible": False}
+    if len(zs) == 1 or executor is None:
+        for i in range(len(zs)):
+            runs[i] = _run_start(tr, zs[i], solve_kw, f"start {i + 1}/{len(zs)}")
+    else:
+        if ocp.params is None:
+            raise ValueError("a parallel multi-start needs params as a Params (workers rebuild the problem)")
+        spec = ProblemSpec(ocp.params.to_dict(), dict(ocp.init_kw), transcription, sensitivities,
+                           {"fidelity": ocp.model.fidelity, "ground": bool(ocp.model.ground),
+                            "member_contact": bool(ocp.model.member_contact),
+                            "motor_envelope": bool(ocp.model.motor_envelope)})
+        # every start, the first included, goes to the pool: its workers are the only solving processes
+        futs = {executor.submit(_remote_start, spec, zs[i], solve_kw, f"start {i + 1}"): i for i in range(len(zs))}
+        for f, i in futs.items():
+            try:
+                runs[i] = f.result()
+            except Exception as exc:  # noqa: BLE001 - a worker died: recorded, the others go on
+                runs[i] = {"z0": zs[i], "error": f"{type(exc).__name__}: {exc}", "objective": -math.inf,
+                           "feasible": False}
     ok = [i for i, r in enumerate(runs) if r.get("feasible")]
     pool = ok or [i for i, r in enumerate(runs) if "z" in r]
     if not pool:
