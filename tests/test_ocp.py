@@ -318,3 +318,23 @@ def test_multistart_refuses_a_thread_pool(model, params, release_ocp):
     with ThreadPoolExecutor(1) as ex, pytest.raises(ValueError, match="ThreadPoolExecutor is not supported"):
         best_jump(model, params, ocp=release_ocp, starts=2, seed=3, executor=ex, max_iter=1, verify=False,
                   progress=False)
+
+
+def test_envelope_profile_replays_on_the_envelope_model(tmp_path):
+    """A saved optimum of the envelope motor is a *command* beyond the envelope (50 N·m braking a joint at
+    ~300 rad/s): ``simulate --torque-profile`` replays it on the model with the envelope in its dynamics and
+    reproduces the optimiser's apex and motor work (on the ideal model the same command would brake kilowatts)."""
+    import json
+    from pathlib import Path
+
+    from el_tensegrity.cli import main
+
+    src = Path(__file__).resolve().parents[1] / "ocp" / "results" / "release_winding_envelope_k5_s4.profile.json"
+    prof = load_profile(src)
+    assert prof.model["motor_envelope"] is True and max(map(max, prof.torque_Nm)) == pytest.approx(50.0)
+    out = tmp_path / "replay.json"
+    assert main(["simulate", "--torque-profile", str(src), "--json", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    pred = prof.metrics["predicted"]
+    assert rep["apex_rise_m"] == pytest.approx(pred["apex_rise_m"], rel=5e-3)
+    assert rep["motor_work_J"] == pytest.approx(pred["motor_work_J"], rel=0.02)
