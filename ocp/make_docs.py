@@ -29,6 +29,12 @@ def _row(label, pred, resim, mass=None):
             + f" | {'' if eff is None else f'{eff:.3f}'} |")
 
 
+def _one_line(text, n: int = 160) -> str:
+    """The first line of ``text`` (an error message may span many), shortened to ``n`` characters, pipes escaped."""
+    line = str(text).strip().splitlines()[0] if text else ""
+    return (line if len(line) <= n else line[:n - 1] + "…").replace("|", "\\|")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", type=Path, default=Path("ocp/results"))
@@ -68,7 +74,7 @@ def main(argv=None) -> int:
                 ok = obj is not None and np.isfinite(obj)
                 print(f"| {i + 1}{' (best)' if i == best else ''} | {'plain release / ramp' if i == 0 else 'random'} | "
                       f"{f'{obj * 100:.2f}' if ok else '—'} | {x.get('iterations', '')} | {x.get('feasible')} | "
-                      f"{x.get('status') or x.get('error')} |")
+                      f"{_one_line(x.get('status') or x.get('error'))} |")
     labels = {c["label"] for c in conv}
     if any(sum(c["label"] == lab for c in conv) > 1 for lab in labels):
         plot_knot_convergence([c for c in conv if sum(d["label"] == c["label"] for d in conv) > 1],
