@@ -14,7 +14,9 @@ The problem (``z`` the decision vector of :class:`~el_tensegrity.ocp.profile.Jum
 
     maximise   J(x(T_end)) = w_h · h_apex + w_d · d          (default w_h = 1, w_d = 0)
     subject to the model's dynamics through IDAS (el_tensegrity.sim.integrator, one call per knot interval),
-               torque bounds on every knot, the motor envelope, joint-angle limits, joint clearance and
+               with the motor envelope in them (motor="envelope": the model built with motor_envelope=True,
+               whose motors apply the command clipped to the envelope — it holds at every integrator step),
+               torque bounds on every knot, joint-angle limits, joint clearance and
                (optionally) no-slip at every integrator output sample, and every node airborne at T_end,
 
 with ``h_apex`` the rise of the COM apex above the rest COM — ballistic from ``x(T_end)``, ``z_G + ż_G²/2g``
@@ -87,7 +89,9 @@ class JumpOCP:
 
     Parameters
     ----------
-    model : a :class:`~el_tensegrity.model.Model` built with ``ground=True`` (member contact on).
+    model : a :class:`~el_tensegrity.model.Model` built with ``ground=True`` (member contact on); with
+        ``motor="envelope"`` the problem uses its twin with the envelope in the dynamics
+        (:func:`~el_tensegrity.ocp.actuators.model_for`), available as ``ocp.model``.
     params : :class:`~el_tensegrity.params.Params` (or a runtime vector ``p``; then ``actuator``/``motor`` default
         to ``winding``/``envelope``).
     phase : ``"whole"`` (from rest: wind-up of free duration, release, push-off) or ``"release"`` (from the
