@@ -138,6 +138,33 @@ def test_gradient_matches_central_differences(release_ocp):
     assert abs(g @ d - fd) <= 0.02 * abs(fd)
 
 
+def test_multiple_shooting_jacobian_matches_central_differences(model, params):
+    """The continuity rows (and every other row) of multiple shooting: sensitivities against differences, along
+    a direction in the profile and one in the stage state, on a 2 ms push-off (two 1 ms stages)."""
+    ocp = JumpOCP(model, params, phase="release", actuator="bidirectional", motor="ideal", knots=3,
+                  push_off=(0.001, 0.001))
+    tr = multiple_shooting(ocp)
+    assert tr.options.tolerances == (1e-7, 1e-9)
+    x = tr.initial_guess(np.array([0.5, -0.4, 0.3]))
+    fg = lambda v: tr.nlp.fg(v, ocp.par).full().ravel()  # noqa: E731
+    v0, J = (a.full() for a in tr.nlp.jac(x, ocp.par))
+    cont = slice(1, 1 + ocp.nx)  # rows 1..nx: continuity of the one stage boundary
+    assert np.abs(v0.ravel()[cont]).max() < 1e-12  # the initial guess is the simulated profile
+    rng = np.random.default_rng(2)
+    h = 1e-4
+    for part in (slice(0, 3), slice(3, None)):
+        d = np.zeros(tr.nlp.nx)
+        d[part] = rng.standard_normal(d[part].size)
+        d /= np.linalg.norm(d)
+        fd = (fg(x + h * d) - fg(x - h * d)) / (2 * h)
+        an = J @ d
+        assert np.abs(fd[cont]).max() > 1e-2  # the direction moves the continuity rows
+        np.testing.assert_allclose(an[cont], fd[cont], rtol=0, atol=1e-4 * np.abs(fd[cont]).max())
+        # the objective and the smooth path rows too (not ``airborne``, the last row: a min over the nodes, whose
+        # symmetric pair of stance nodes sits on its kink)
+        np.testing.assert_allclose(an[:-1], fd[:-1], rtol=0, atol=1e-4 * np.abs(fd).max())
+
+
 def test_small_problem_beats_its_baseline_and_is_reproduced(model, params, release_ocp):
     r = best_jump(model, params, ocp=release_ocp, max_iter=2, stiffness_factors=(), progress=False)
     base = r.baseline["objective"]

@@ -235,15 +235,21 @@ class JumpOCP:
         return lb, ub
 
     # ------------------------------------------------------------------ building blocks
-    def stage_function(self, intervals: int) -> ca.Function:
-        """The integrator Function of a stage with ``intervals`` uniform linear knot intervals (cached)."""
-        if intervals not in self._stage_fns:
+    def stage_function(self, intervals: int, options: IntegratorOptions | None = None) -> ca.Function:
+        """The integrator Function of a stage with ``intervals`` uniform linear knot intervals (cached), at the
+        problem's :attr:`options` or at ``options`` (multiple shooting integrates its stages more tightly)."""
+        opts = self.options if options is None else options
+        if (intervals, opts) not in self._stage_fns:
             prof = TorqueParameterisation.uniform("linear", intervals + 1)
-            F = integrator(self.model, prof, grid=self.samples, options=self.options,
+            F = integrator(self.model, prof, grid=self.samples, options=opts,
                            name=f"ocp_stage_k{intervals}_n{self.samples}", progress=self.progress)
-            W = _weights(output_fractions(prof, self.samples), intervals + 1)
-            self._stage_fns[intervals] = (F, W)
-        return self._stage_fns[intervals][0]
+            self._stage_fns[(intervals, opts)] = F
+        return self._stage_fns[(intervals, opts)]
+
+    def stage_weights(self, intervals: int) -> np.ndarray:
+        """Interpolation matrix (samples × knots) of a stage's torque at its output samples."""
+        prof = TorqueParameterisation.uniform("linear", intervals + 1)
+        return _weights(output_fractions(prof, self.samples), intervals + 1)
 
     def _build_probe(self) -> ca.Function:
         """SX Function of (x, p) with what the path constraints need at a sample."""
@@ -271,8 +277,7 @@ class JumpOCP:
 
     def stage_output(self, stage, T_stage, x_start, z, p) -> StageOutput:
         """Integrate one stage from ``x_start`` (symbolic)."""
-        F = self.stage_function(stage.intervals)
-        _, W = self._stage_fns[stage.intervals]
+        F, W = self.stage_function(stage.intervals), self.stage_weights(stage.intervals)
         U = self.stage_torques(z, p, stage)
         out = F(x0=x_start, u=U, p=p, T=T_stage)
         return StageOutput(out["x"], ca.mtimes(U, ca.DM(W.T)), out["xf"], out["dissipated"][:, -1],

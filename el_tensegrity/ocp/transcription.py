@@ -16,9 +16,12 @@ compiled model, one IDAS call per knot interval), so they describe the same prob
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 
+from ..sim import IntegratorOptions
 from .constraints import ConstraintSet
 from .nlp import NLP
 from .problem import JumpOCP, StageOutput
@@ -27,14 +30,22 @@ __all__ = ["single_shooting", "multiple_shooting", "TRANSCRIPTIONS", "Transcript
 
 TRANSCRIPTIONS = ("single", "multiple")
 
+#: ``(rtol, atol)`` ceiling of multiple shooting's stage integrators (docs/ocp.md, "Multiple shooting")
+MS_TOLERANCES = (1e-7, 1e-9)
+#: nominal scale of the stage states: positions (m), velocities (m/s)
+STATE_SCALE = (0.1, 10.0)
+
 
 class Transcription:
     """An NLP of a JumpOCP with the maps between its variables ``x`` and the profile's ``z``."""
 
-    def __init__(self, ocp: JumpOCP, nlp: NLP, kind: str, n_z: int, state_scale=None, n_stage_states: int = 0):
+    def __init__(self, ocp: JumpOCP, nlp: NLP, kind: str, n_z: int, state_scale=None, n_stage_states: int = 0,
+                 stage_starts=None, options: IntegratorOptions | None = None):
         self.ocp, self.nlp, self.kind, self.n_z = ocp, nlp, kind, n_z
         self.state_scale = state_scale
         self.n_stage_states = n_stage_states
+        self.stage_starts = stage_starts
+        self.options = ocp.options if options is None else options
 
     def z_of(self, x) -> np.ndarray:
         return np.asarray(x, float).ravel()[:self.n_z]
@@ -45,7 +56,7 @@ class Transcription:
         if self.kind == "single":
             return z0.copy()
         par = self.ocp.par if par is None else par
-        starts = self.ocp.outputs_function()(z0, par)[-1].full()  # nx × S (the last output: stage_starts)
+        starts = self.stage_starts(z0, par).full()  # nx × S, through the stage integrators of the NLP
         xi = (starts[:, 1:] / self.state_scale[:, None]).T.ravel()
         return np.r_[z0, xi]
 
@@ -58,17 +69,30 @@ def single_shooting(ocp: JumpOCP, sensitivities: str = "forward") -> Transcripti
     return Transcription(ocp, nlp, "single", ocp.profile.n_z)
 
 
-def multiple_shooting(ocp: JumpOCP, threads: int = 2, sensitivities: str = "forward") -> Transcription:
-    """Multiple shooting of ``ocp`` over its stages (see the module docstring)."""
+def _ms_options(ocp: JumpOCP, options) -> IntegratorOptions:
+    if options is not None:
+        if not isinstance(options, IntegratorOptions):
+            raise TypeError(f"options must be an IntegratorOptions, got {type(options).__name__}")
+        return options
+    rtol, atol = ocp.options.tolerances
+    r, a = MS_TOLERANCES
+    return replace(ocp.options, rtol=min(rtol, r), atol=min(atol, a) if np.isscalar(atol) else a)
+
+
+def multiple_shooting(ocp: JumpOCP, threads: int = 2, sensitivities: str = "forward",
+                      options: IntegratorOptions | None = None) -> Transcription:
+    """Multiple shooting of ``ocp`` over its stages (see the module docstring); ``options`` the stage
+    integrators' settings (default: the problem's, with the tolerances tightened to :data:`MS_TOLERANCES`)."""
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ValueError(f"threads = {threads!r} is not allowed: an integer >= 1")
     stages = ocp.profile.stages
     S, nx, nq = len(stages), ocp.nx, ocp.model.nq
     if S < 2:
         raise ValueError("multiple shooting needs at least two stages (see JumpProfile)")
+    opts = _ms_options(ocp, options)
     z, par = ocp.symbols()
     x0, com_rest, p = ocp.unpack_par(par)
-    D = np.r_[np.full(nq, 0.1), np.full(nx - nq, 1.0)]
+    D = np.r_[np.full(nq, STATE_SCALE[0]), np.full(nx - nq, STATE_SCALE[1])]
     xi = [ca.MX.sym(f"xi_{s}", nx) for s in range(1, S)]
     starts = [x0] + [ca.DM(D) * v for v in xi]
     times = ocp.stage_times(z)
@@ -79,8 +103,7 @@ def multiple_shooting(ocp: JumpOCP, threads: int = 2, sensitivities: str = "forw
         e = s
         while e + 1 < S and stages[e + 1].intervals == stages[s].intervals:
             e += 1
-        F = ocp.stage_function(stages[s].intervals)
-        _, W = ocp._stage_fns[stages[s].intervals]
+        F, W = ocp.stage_function(stages[s].intervals, opts), ocp.stage_weights(stages[s].intervals)
         n = e - s + 1
         Us = [ocp.stage_torques(z, p, stages[k]) for k in range(s, e + 1)]
         Fm = F.map(n, "thread", min(threads, n)) if n > 1 else F
@@ -104,4 +127,10 @@ def multiple_shooting(ocp: JumpOCP, threads: int = 2, sensitivities: str = "forw
     ubx = np.r_[ubz, np.full(nx * (S - 1), np.inf)]
     names = ocp.profile.names() + [f"x_stage{s}[{i}]/scale" for s in range(1, S) for i in range(nx)]
     nlp = NLP(f"jump_ms_{ocp.phase}", x, par, -J, cs, lbx, ubx, sensitivities, names)
-    return Transcription(ocp, nlp, "multiple", ocp.profile.n_z, D, S - 1)
+    # the stage starts of a profile, chained through the same stage integrators (the initial guess)
+    xs, chain = x0, []
+    for stage, T in zip(stages, times):
+        chain.append(xs)
+        xs = ocp.stage_function(stage.intervals, opts)(x0=xs, u=ocp.stage_torques(z, p, stage), p=p, T=T)["xf"]
+    starts_fn = ca.Function("ms_stage_starts", [z, par], [ca.horzcat(*chain)], ["z", "par"], ["starts"])
+    return Transcription(ocp, nlp, "multiple", ocp.profile.n_z, D, S - 1, starts_fn, opts)
