@@ -242,13 +242,16 @@ def test_whole_jump_winding_envelope_verified(model, params):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="multiple shooting ends at its start (0.2442 vs single shooting 0.2895 on "
-                   "this problem): open, see docs/ocp.md")
 def test_multiple_shooting_reaches_the_single_shooting_optimum(model, params, release_ocp):
     ss = best_jump(model, params, ocp=release_ocp, max_iter=15, verify=False, progress=False)
     ms = best_jump(model, params, ocp=release_ocp, transcription="multiple", max_iter=15, verify=False,
                    progress=False)
+    assert ms.baseline["objective"] == pytest.approx(ss.baseline["objective"])
+    assert ms.objective > ms.baseline["objective"] + 0.02  # it leaves its start
     assert ms.objective == pytest.approx(ss.objective, rel=0.02)
+    # its profile integrated in one piece (single shooting: no continuity gap) jumps as high
+    f_ss = -float(single_shooting(release_ocp).nlp.fg(ms.z, release_ocp.par).full()[0, 0])
+    assert f_ss == pytest.approx(ms.objective, rel=1e-3)
 
 
 @pytest.mark.slow

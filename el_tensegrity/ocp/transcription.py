@@ -7,11 +7,19 @@ compiled model, one IDAS call per knot interval), so they describe the same prob
   one graph.  Few variables (10–30), every constraint row a function of all of them: the Jacobian comes from
   one IDAS run with ``n_z`` forward-sensitivity directions.
 * **multiple shooting** (:func:`multiple_shooting`) — ``z`` and the state at the start of every stage but
-  the first, ``x_s = D ξ_s`` (``D`` = 0.1 m on positions, 1 m/s on velocities, so that ``ξ`` is O(1)), with
-  the continuity rows ``(x_end,s − x_{s+1})/D = 0`` (group ``continuity``).  Consecutive stages with the same
-  structure are evaluated together by ``Function.map(n, "thread", threads)``: in parallel on the cores.
-  The extra variables make each Jacobian cost ``n_z + nx·(S−1)`` sensitivity directions — the price of a
-  better-conditioned problem.
+  the first, ``x_s = D ξ_s`` (``D`` = 0.1 m on positions, 10 m/s on velocities: :data:`STATE_SCALE`, the
+  states' nominal magnitudes), with the continuity rows ``(x_end,s − x_{s+1})/D = 0`` (group
+  ``continuity``).  Consecutive stages with the same structure are evaluated together by
+  ``Function.map(n, "thread", threads)``: in parallel on the cores.  The extra variables make each Jacobian
+  cost ``n_z + nx·(S−1)`` sensitivity directions.
+
+  The stage integrators run at rtol ≤ 1e-7, atol ≤ 1e-9 (:data:`MS_TOLERANCES`), tighter than the problem's
+  1e-5/1e-7: a stage *end state* is much less accurate than the objective.  Measured on the release problem
+  (3 knots, the 8 ms stage end, along a unit direction of ``z`` over ±1e-3): the continuity rows depart from
+  their linearisation by up to 3e-3 m/s at rtol 1e-5 (the velocities of three nodes: integration error
+  that changes with the step sequence, not a derivative), 1.2e-4 at 1e-6, 4.5e-5 at 1e-7, while the objective does by 6e-7 m.  At 1e-5 every step of the
+  optimiser therefore broke continuity by ~1e-3 whatever its linearisation predicted, no iterate was feasible
+  to the report's 1e-5 and the solve kept its start (docs/ocp.md, "Multiple shooting").
 """
 
 from __future__ import annotations
