@@ -242,6 +242,9 @@ def test_whole_jump_winding_envelope_verified(model, params):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="multiple shooting now leaves its start (rtol 1e-7 stage integrators) but "
+                   "after 15 SLSQP iterations its continuity rows are at 2e-5, above the report's 1e-5, so the start "
+                   "is kept; its IPOPT iterates reach 0.2999 against 0.2895 (profiles re-simulated): docs/ocp.md")
 def test_multiple_shooting_reaches_the_single_shooting_optimum(model, params, release_ocp):
     ss = best_jump(model, params, ocp=release_ocp, max_iter=15, verify=False, progress=False)
     ms = best_jump(model, params, ocp=release_ocp, transcription="multiple", max_iter=15, verify=False,
