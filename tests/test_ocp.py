@@ -215,6 +215,33 @@ def test_gradient_matches_central_differences(release_ocp):
     assert abs(g @ d - fd) <= 0.02 * abs(fd)
 
 
+def test_multiple_shooting_jacobian_matches_central_differences(model, params):
+    """The continuity rows (and every other row) of multiple shooting: sensitivities against differences, along
+    a direction in the profile and one in the stage state, on a 2 ms push-off (two 1 ms stages)."""
+    ocp = JumpOCP(model, params, phase="release", actuator="bidirectional", motor="ideal", knots=3,
+                  push_off=(0.001, 0.001))
+    tr = multiple_shooting(ocp)
+    assert tr.options.tolerances == (1e-7, 1e-9)
+    x = tr.initial_guess(np.array([0.5, -0.4, 0.3]))
+    fg = lambda v: tr.nlp.fg(v, ocp.par).full().ravel()  # noqa: E731
+    v0, J = (a.full() for a in tr.nlp.jac(x, ocp.par))
+    cont = slice(1, 1 + ocp.nx)  # rows 1..nx: continuity of the one stage boundary
+    assert np.abs(v0.ravel()[cont]).max() < 1e-12  # the initial guess is the simulated profile
+    rng = np.random.default_rng(2)
+    h = 1e-4
+    for part in (slice(0, 3), slice(3, None)):
+        d = np.zeros(tr.nlp.nx)
+        d[part] = rng.standard_normal(d[part].size)
+        d /= np.linalg.norm(d)
+        fd = (fg(x + h * d) - fg(x - h * d)) / (2 * h)
+        an = J @ d
+        assert np.abs(fd[cont]).max() > 1e-2  # the direction moves the continuity rows
+        np.testing.assert_allclose(an[cont], fd[cont], rtol=0, atol=1e-4 * np.abs(fd[cont]).max())
+        # the objective and the smooth path rows too (not ``airborne``, the last row: a min over the nodes, whose
+        # symmetric pair of stance nodes sits on its kink)
+        np.testing.assert_allclose(an[:-1], fd[:-1], rtol=0, atol=1e-4 * np.abs(fd).max())
+
+
 def test_small_problem_beats_its_baseline_and_is_reproduced(model, params, release_ocp):
     r = best_jump(model, params, ocp=release_ocp, max_iter=2, stiffness_factors=(), progress=False)
     base = r.baseline["objective"]
@@ -289,13 +316,19 @@ def test_whole_jump_winding_envelope_verified(model, params):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="multiple shooting ends at its start (0.2442 vs single shooting 0.2895 on "
-                   "this problem): open, see docs/ocp.md")
+@pytest.mark.xfail(strict=True, reason="multiple shooting now leaves its start (rtol 1e-7 stage integrators) but "
+                   "after 15 SLSQP iterations its continuity rows are at 2e-5, above the report's 1e-5, so the start "
+                   "is kept; its IPOPT iterates reach 0.2999 against 0.2895 (profiles re-simulated): docs/ocp.md")
 def test_multiple_shooting_reaches_the_single_shooting_optimum(model, params, release_ocp):
     ss = best_jump(model, params, ocp=release_ocp, max_iter=15, verify=False, progress=False)
     ms = best_jump(model, params, ocp=release_ocp, transcription="multiple", max_iter=15, verify=False,
                    progress=False)
+    assert ms.baseline["objective"] == pytest.approx(ss.baseline["objective"])
+    assert ms.objective > ms.baseline["objective"] + 0.02  # it leaves its start
     assert ms.objective == pytest.approx(ss.objective, rel=0.02)
+    # its profile integrated in one piece (single shooting: no continuity gap) jumps as high
+    f_ss = -float(single_shooting(release_ocp).nlp.fg(ms.z, release_ocp.par).full()[0, 0])
+    assert f_ss == pytest.approx(ms.objective, rel=1e-3)
 
 
 @pytest.mark.slow
