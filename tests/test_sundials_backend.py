@@ -212,20 +212,26 @@ def test_standard_jump_apex_within_half_a_percent_of_the_reference(optimal):
 
 @needs_sundials
 def test_wall_clock_limit_ends_a_c_call(leg, optimal):
-    """The C call cannot be interrupted by the alarm: it ends itself at the run's deadline, and simulate
-    reports WallClockExceeded (the run bounds of sim.limits) instead of running the interval to its end."""
+    """The C call cannot be interrupted by the alarm: it ends itself at the run's deadline (checked in its
+    residual function), and simulate reports WallClockExceeded (the run bounds of sim.limits). Deterministic:
+    the deadline is made to pass before the call, so the C code must see it at its first residual."""
     import time
 
-    from el_tensegrity.sim.limits import WallClockExceeded
+    from el_tensegrity.sim.limits import WallClockExceeded, run_limits
 
     m = leg
     pv, x0 = _start(m, optimal, 0.004)
-    t0 = time.perf_counter()
-    with use_backend("sundials"), pytest.raises(WallClockExceeded):
-        # reference accuracy over 5 s in one C call: 24 776 steps, 1.2 s without the limit (measured)
+    I = interval_integrator(m, (0.5, 1.0), IntegratorOptions(backend="sundials", rtol=1e-9, atol=1e-12))
+    args = (x0, np.zeros(ND + m.nu), pv, np.full(m.nu, 0.5), np.full(m.nu, 0.5), 0.05)
+    X, _ = I(*args)  # without a limit the interval integrates
+    assert np.isfinite(X).all() and I.stats["nsteps"] > 0
+    with run_limits(max_wall_s=1e-3):
+        time.sleep(0.01)  # the deadline passes outside the C call (the alarm only marks it there)
+        with pytest.raises(RuntimeError, match="wall-clock deadline of the run passed"):
+            I(*args)
+    with use_backend("sundials"), pytest.raises(WallClockExceeded, match="max_wall_s"):
         simulate(m, pv, x0, np.full(m.nu, 0.5), (0.0, 5.0), accuracy="reference", max_chunk=5.0, dt_out=0.5,
-                 max_wall_s=0.3, max_steps_per_second=1e9)
-    assert time.perf_counter() - t0 < 1.0  # ended near the deadline, not after the whole call
+                 max_wall_s=1e-3, max_steps_per_second=1e9)
 
 
 @needs_sundials
