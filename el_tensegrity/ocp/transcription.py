@@ -34,7 +34,7 @@ from .constraints import ConstraintSet
 from .nlp import NLP
 from .problem import JumpOCP, StageOutput
 
-__all__ = ["single_shooting", "multiple_shooting", "TRANSCRIPTIONS", "Transcription"]
+__all__ = ["single_shooting", "multiple_shooting", "TRANSCRIPTIONS", "MS_TOLERANCES", "STATE_SCALE", "Transcription"]
 
 TRANSCRIPTIONS = ("single", "multiple")
 
