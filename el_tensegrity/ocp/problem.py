@@ -242,7 +242,8 @@ class JumpOCP:
     # ------------------------------------------------------------------ building blocks
     def stage_function(self, intervals: int, options: IntegratorOptions | None = None) -> ca.Function:
         """The integrator Function of a stage with ``intervals`` uniform linear knot intervals (cached), at the
-        problem's integrator options (``JumpOCP.options``) or at the given ``options`` (multiple shooting integrates its stages more tightly)."""
+        problem's integrator options (``JumpOCP.options``) or at the given ``options`` (multiple shooting
+        integrates its stages more tightly)."""
         opts = self.options if options is None else options
         if (intervals, opts) not in self._stage_fns:
             prof = TorqueParameterisation.uniform("linear", intervals + 1)
