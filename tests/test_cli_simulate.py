@@ -60,6 +60,25 @@ def test_simulate_settle_with_a_tolerance_it_cannot_meet_exits_1(tmp_path, capsy
     assert "CHECK FAILED: power_balance_relative" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("name, rise_ref_m", [("codesign_design", 1.0568), ("codesign_design_identical_motors", None)])
+def test_shipped_design_files_simulate_with_their_checks_passed(name, rise_ref_m, tmp_path):
+    """The parameter files the docs ship (docs/figures/*.toml, the co-designed robots) replay with
+    ``simulate --params`` at the default accuracy and pass its power-balance check: with the former Baumgarte
+    rate 20 1/s pinned in the file the co-designed robot failed it (1.24e-4 against 1e-4, constraint drift;
+    docs/performance.md, section 7). Its apex rise agrees with the rtol-1e-9 run (105.68 cm, measured) within
+    0.5 %."""
+    from pathlib import Path
+
+    f = Path(__file__).resolve().parents[1] / "docs" / "figures" / f"{name}.toml"
+    js = tmp_path / "d.json"
+    assert main(["simulate", "--params", str(f), "--json", str(js)]) == 0
+    d = json.loads(js.read_text())
+    assert d["checks"]["power_balance_relative"]["passed"], d["checks"]
+    if rise_ref_m is not None:
+        assert d["apex_rise_m"] == pytest.approx(rise_ref_m, rel=5e-3)
+
+
 @pytest.mark.parametrize("argv, message", [
     (["simulate", "--torque", "80"], "--torque = 80.0 n·m is not allowed"),
     (["simulate", "--torque", "nan"], "--torque = nan"),
