@@ -86,6 +86,12 @@ def _mapped(fn: ca.Function, n: int, reduce_in: tuple) -> ca.Function:
     return hit[1]
 
 
+#: samples per mapped call: longer runs are evaluated block by block through one map of this size
+#: (creating a map costs ≈ 8 µs per sample on this machine, 20 ms for a jump's 2 501 samples, while
+#: evaluating one block through the buffer costs a few µs beyond the samples' own work)
+MAP_BLOCK = 256
+
+
 def evaluate_mapped(fn: ca.Function, args, n: int) -> list[np.ndarray]:
     """``fn`` mapped over ``n`` samples: ``args`` are (rows × n) arrays or single columns (broadcast: the
     same value for every sample); returns one (n × rows) array per output.
@@ -93,7 +99,10 @@ def evaluate_mapped(fn: ca.Function, args, n: int) -> list[np.ndarray]:
     The arrays are handed to CasADi without conversion (``Function.buffer``: the mapped Function reads and
     writes numpy memory directly, column-major (rows × n) being row-major (n × rows)).  Converting a
     108 × 2 501 array to a ``DM`` and back costs ≈ 0.1 s on this machine, more than evaluating the
-    energies; a Function with a sparse input or output takes that conversion path."""
+    energies; a Function with a sparse input or output takes that conversion path.  More than
+    :data:`MAP_BLOCK` samples go through one map of that size, block by block (the last block padded with
+    copies of the last sample): every sample is evaluated by the same code on the same inputs, so the
+    result is the same as one map over all ``n``, bit for bit."""
     args = [np.asarray(a, float) for a in args]
     args = [a[:, None] if a.ndim == 1 else a for a in args]
     reduce_in = tuple(i for i, a in enumerate(args) if a.shape[1] == 1 and n != 1)
@@ -105,16 +114,24 @@ def evaluate_mapped(fn: ca.Function, args, n: int) -> list[np.ndarray]:
         out = fn.map(n)(*args)
         out = out if isinstance(out, (tuple, list)) else (out,)
         return [np.asarray(o.full()).T for o in out]
-    F = _mapped(fn, n, reduce_in)
+    B = n if n <= MAP_BLOCK else MAP_BLOCK
+    n_pad = -(-n // B) * B
+    F = _mapped(fn, B, reduce_in)
     buf, run = F.buffer()
-    ins = [np.ascontiguousarray(a.T) for a in args]  # (n × rows) row-major = (rows × n) column-major
-    outs = [np.empty((n, fn.numel_out(i))) for i in range(fn.n_out())]
-    for i, a in enumerate(ins):
-        buf.set_arg(i, memoryview(a))
-    for i, o in enumerate(outs):
-        buf.set_res(i, memoryview(o))
-    run()
-    return outs
+    ins = []  # (n_pad × rows) row-major = (rows × n_pad) column-major; broadcast inputs as they are
+    for i, a in enumerate(args):
+        a = np.ascontiguousarray(a.T)
+        if i not in reduce_in and n_pad > n:
+            a = np.vstack([a, np.repeat(a[-1:], n_pad - n, axis=0)])
+        ins.append(a)
+    outs = [np.empty((n_pad, fn.numel_out(i))) for i in range(fn.n_out())]
+    for b in range(0, n_pad, B):
+        for i, a in enumerate(ins):
+            buf.set_arg(i, memoryview(a if i in reduce_in else a[b:b + B]))
+        for i, o in enumerate(outs):
+            buf.set_res(i, memoryview(o[b:b + B]))
+        run()
+    return [o[:n] for o in outs]
 
 
 class LazyExtras(Mapping):
