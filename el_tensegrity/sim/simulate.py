@@ -19,8 +19,12 @@ per control interval (zero-order hold).
 
 Events (CasADi 3.8's integrator events are unreliable with IDAS, see the model notes) are the zero
 crossings of the guard Functions of :mod:`~el_tensegrity.sim.events` (table there), evaluated mapped over
-the dense output, located in the bracketing output interval by re-integrating it from its left state on a
-64-point sub-grid, then interpolated linearly (crossing time) and by a cubic Hermite (COM height):
+the dense output, located in the bracketing output interval (``event_location``; default ``"auto"``): the
+apex on the cubic Hermite interpolant of the two outputs; take-off and touch-down on the C backend at the
+zero crossing of the lowest node height that IDAS's own rootfinding found while integrating the chunk (on
+its interpolating polynomial, the one the outputs come from; :class:`_RootLocator`), on CasADi's IDAS (or
+where IDAS saw no crossing) by re-integrating the interval from its left state on a 64-point sub-grid,
+then interpolated linearly (crossing time) and by a cubic Hermite (COM height):
 
 * ``take-off``  — the lowest node rises above the ground (no node in contact),
 * ``apex``      — the COM vertical velocity crosses zero from above in a flight phase (also the first
@@ -44,7 +48,7 @@ import numpy as np
 
 from ..control.actuation import PiecewiseLinear, piecewise_constant
 from ..model import DISSIPATION_TERMS, ENERGY_TERMS
-from .events import EVENT_KINDS, event_signals
+from .events import EVENT_KINDS, event_signals, linear_guards
 from . import limits as _limits
 from .integrators import IntegratorOptions, interval_integrator, model_functions_for
 from .observables import LazyExtras, evaluate_mapped, observables
@@ -165,14 +169,21 @@ class _Stepper:
         self.n_steps = 0
         self.n_steps_refine = 0
         self.backends: set = set()  # which integrator backends ran ("casadi", "sundials")
+        self.roots = None  # the guards' zero crossings of the last call with ``guards`` (C backend only)
 
-    def run(self, xa, ua, ub, T, n, refine: bool = False):
-        """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``."""
+    def run(self, xa, ua, ub, T, n, refine: bool = False, guards=None):
+        """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``.
+        ``guards`` (:func:`~el_tensegrity.sim.events.linear_guards`): on the C backend, IDAS also finds the
+        guards' zero crossings (``self.roots``, times from the call's start; None on CasADi's IDAS)."""
         opts = self.opts if self.max_step is None else replace(self.opts, max_step=self.max_step / T)
         I = interval_integrator(self.model, _uniform(n), opts)
+        self.roots = None
         try:
             with _limits.interruptible():  # the wall-clock alarm may end this call
-                X, E = I(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T)
+                if guards is not None and hasattr(I, "run_roots"):
+                    X, E, self.roots = I.run_roots(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T, guards)
+                else:
+                    X, E = I(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T)
         except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
             if _limits.interrupted_by_deadline(exc):
                 raise self.restate(_limits.wall_error("simulate", _limits.current_limits())) from None
@@ -253,7 +264,9 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
         dropped from 5 cm hits at a 6 % too high speed); ``"reintegrate"`` — the interval integrated again
         from its left state on a 64-point sub-grid (the former method; its event state is within
         ``g h²/8`` of the integrator's, h = dt_out/64); ``"auto"`` (default) — the apex (in flight) on the
-        Hermite interpolant, take-off and touch-down re-integrated.
+        Hermite interpolant, take-off and touch-down where IDAS's rootfinding put them on the C backend
+        (``stats["n_events_rootfind"]``; a 5 cm bar drop: time and speed within 1e-11 and 1e-10 relative,
+        against 7e-10 and 6.5e-6 re-integrated), re-integrated on CasADi's IDAS.
     power_tol
         relative power-balance tolerance (warns with :class:`PowerBalanceWarning` above it).
     max_num_steps
@@ -279,7 +292,7 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     t_arr, X_arr, U_arr, events = run.trimmed(stop_time)
     res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol, mode)
     res.stats = {"n_steps": run.stepper.n_steps, "n_steps_refine": run.stepper.n_steps_refine,
-                 "n_chunks": len(bounds) - 1, "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0],
+                 "n_events_rootfind": run.n_events_rootfind, "n_chunks": len(bounds) - 1, "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0],
                  "atol": opts.tolerances[1], "backend": "+".join(sorted(run.stepper.backends)) or None}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
@@ -349,6 +362,7 @@ class _Run:
         u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
         self.us.append(np.asarray(u_first, float).ravel())
         self.events: list = []
+        self.n_events_rootfind = 0  # events located at a root of IDAS's rootfinding
         self.stepper = _Stepper(model, p, opts, max_step,
                                 _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
                                 lambda err: _at_last_output(err, model, p, self.ts, self.xs, self.us, self.events,
@@ -371,12 +385,14 @@ class _Run:
         model, p, stepper = self.model, self.p, self.stepper
         ev_state = _EventState()
         stop_time = None
+        # "auto": the contact events at the zero crossings IDAS's rootfinding finds (C backend)
+        guards = linear_guards(model, p) if detect_events and event_location == "auto" else None
         for a, b in stepper.budget.windows(bounds, split=self.controller is None):
             T = b - a
             n_out = _bucket(int(math.ceil(T / self.dt_out - 1e-9)))
             ua, ub = self._torques(a, b)
             try:
-                Xc = _run_chunk(stepper, self.xs[-1], ua, ub, a, T, n_out)
+                Xc = _run_chunk(stepper, self.xs[-1], ua, ub, a, T, n_out, guards)
             except SimulationError as err:
                 err.partial = _partial(model, p, self.ts, self.xs, self.us, self.events, self.power_tol, stepper,
                                        err, ua, ub, a, T)
@@ -388,11 +404,14 @@ class _Run:
             if detect_events:
                 rein = _refiner(stepper, ua, ub, a, T) if event_location != "hermite" else None
                 herm = _interpolator(model, p, ua, ub, a, T) if event_location != "reintegrate" else None
+                if stepper.roots is not None:  # "auto" on the C backend: re-integration only as the fallback
+                    rein = _RootLocator(stepper.roots, a, rein)
                 refine = {k: (herm if event_location == "hermite" or (event_location == "auto" and k == "apex")
                               else rein) for k in EVENT_KINDS}
                 new = ev_state.scan(model, p, np.array(self.ts[-n_out - 1:]), np.array(self.xs[-n_out - 1:]),
                                     refine)
                 self.events.extend(new)
+                self.n_events_rootfind = ev_state.n_rootfind
                 if stop_at and stop_time is None:
                     hit = [e for e in new if e["kind"] == stop_at]
                     if hit:
@@ -437,10 +456,11 @@ def _at_last_output(err, model, p, ts, xs, us, events, power_tol, stepper):
     return err
 
 
-def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out):
-    """Integrate one chunk; on failure find the last good output by bisection and raise."""
+def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out, guards=None):
+    """Integrate one chunk (``guards``: with rootfinding, see :meth:`_Stepper.run`); on failure find the
+    last good output by bisection and raise."""
     try:
-        Xc = stepper.run(xa, ua, ub, T, n_out)
+        Xc = stepper.run(xa, ua, ub, T, n_out, guards=guards)
         ok = np.all(np.isfinite(Xc))
         reason = "the state became non-finite"
     except _limits.RunLimitExceeded:
@@ -532,6 +552,31 @@ def _interpolator(model, p, ua, ub, a, T, n_sub: int = 64):
     return refine
 
 
+class _RootLocator:
+    """Take-off and touch-down at the zero crossings of ``lowest_node_height`` that IDAS's rootfinding found
+    in a chunk (C backend; ``roots`` from :meth:`SundialsIntervalIntegrator.run_roots`, times from the
+    chunk's start ``a``): the event of an output interval ``(t_l, t_r]`` is its first crossing in the
+    event's direction (rising: take-off, falling: touch-down), the state there on IDAS's interpolating
+    polynomial (the same polynomial the outputs come from: accurate to the integration tolerance, no
+    second integration).  Where IDAS saw no such crossing (e.g. two inside one step) ``fallback``
+    re-integrates the interval (:func:`_refiner`)."""
+
+    def __init__(self, roots, a, fallback):
+        keep = roots["dir"][:, 0] != 0  # crossings of the lowest node height
+        self.t, self.dir, self.x = a + roots["t"][keep], roots["dir"][keep, 0], roots["x"][keep]
+        self.fallback = fallback
+
+    def locate(self, kind, model, p, tl, tr):
+        """The event dict (as :meth:`_EventState._locate` gives it) or None (no crossing found)."""
+        want = 1 if kind == "take-off" else -1
+        k = np.flatnonzero((self.t > tl) & (self.t <= tr) & (self.dir == want))
+        if kind not in ("take-off", "touch-down") or k.size == 0:
+            return None
+        xe = self.x[k[0]]
+        zmin, vz, zc = event_signals(model, p, xe[None, :])
+        return {"kind": kind, "t": float(self.t[k[0]]), "com_z": float(zc[0]), "com_vz": float(vz[0]), "x": xe.copy()}
+
+
 class _EventState:
     """Tracks the contact phase across chunks and locates the events of :data:`~el_tensegrity.sim.events.EVENTS`
     in each new chunk of output, from the guard Functions evaluated on the dense output."""
@@ -539,6 +584,7 @@ class _EventState:
     def __init__(self):
         self.in_flight = None  # unknown until the first sample
         self.apex_done = False  # the current flight phase has had its apex
+        self.n_rootfind = 0  # events located by a _RootLocator
 
     def scan(self, model, p, t, X, refine):
         out = []
@@ -560,7 +606,14 @@ class _EventState:
         return out
 
     def _locate(self, kind, model, p, seg, refine):
-        ts, Xs = refine[kind](*seg)
+        loc = refine[kind]
+        if isinstance(loc, _RootLocator):
+            ev = loc.locate(kind, model, p, seg[0], seg[2])
+            if ev is not None:
+                self.n_rootfind += 1
+                return ev
+            loc = loc.fallback
+        ts, Xs = loc(*seg)
         zmin, vz, zc = event_signals(model, p, Xs)
         if kind == "touch-down":
             idx = np.where(zmin[1:] <= 0)[0]

@@ -67,6 +67,8 @@ MAX_ORDER = 5
 #: fraction (0: IDAS's default 0.25; 0.5 measured on the 0.5 s ramp: 85 instead of 111 setups, 1 054
 #: instead of 991 steps, no faster)
 DELTA_CJ = 0.0
+#: zero crossings of the event guards stored per call of ``run_roots`` (the later ones are counted only)
+MAX_ROOTS = 256
 #: stats keys of the C call, in the order of its ``stats`` array (CasADi's IDAS names where it has them)
 _STATS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails", "njevals", "qlast")
 
@@ -183,6 +185,11 @@ def require():
     dll.eb_new.argtypes = [cp, cp, cp, i, i, i, i, i, i, i, i, i, d, dp, l_, i, d, ctypes.c_char_p]
     dll.eb_run.restype = i
     dll.eb_run.argtypes = [p, dp, dp, dp, dp, d, i, dp, d, d, dp, dp, dp]
+    ip = ctypes.POINTER(ctypes.c_int)
+    dll.eb_run_roots.restype = i
+    dll.eb_run_roots.argtypes = [p, dp, dp, dp, dp, d, i, dp, d, d, dp, dp, dp, i, dp, ip, dp, ip]
+    dll.eb_set_guards.restype = i
+    dll.eb_set_guards.argtypes = [p, i, ip, i, ip, dp]
     dll.eb_free.restype = None
     dll.eb_free.argtypes = [p]
     dll.eb_message.restype = cp
@@ -203,6 +210,10 @@ def available() -> tuple[bool, str]:
 
 def _ptr(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def _iptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
 
 
 # ---------------------------------------------------------------------------------------------- one interval
@@ -258,6 +269,19 @@ class SundialsIntervalIntegrator:
         self._last = threading.local()
 
     def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
+        return self._run(x, e, p, ua, ub, h, None)[:2]
+
+    def run_roots(self, x, e, p, ua, ub, h, guards, max_roots: int = MAX_ROOTS):
+        r"""``__call__`` with IDAS rootfinding on two event guards: ``guards = (z_idx, w_idx, w_val)`` (see
+        :func:`~el_tensegrity.sim.events.linear_guards`), ``g₀ = min_i x[z_idx[i]]`` (m) and
+        ``g₁ = Σ_k w_val[k] x[w_idx[k]]`` (m/s).  Returns ``(X, E, roots)``; ``roots`` holds ``t`` (s from the
+        interval's start), ``dir`` (n × 2: +1 rising, −1 falling, 0 not crossing; g₀ then g₁) and ``x``
+        (n × nx, the state on IDAS's interpolating polynomial at ``t``) of every crossing IDAS found, in
+        time order (the first ``max_roots``; ``complete`` says whether that was all of them).  The steps and
+        outputs are those of ``__call__``: rootfinding only inspects the steps IDAS takes anyway."""
+        return self._run(x, e, p, ua, ub, h, (guards, int(max_roots)))
+
+    def _run(self, x, e, p, ua, ub, h, roots):
         self._last.stats = {}
         h = float(h)
         if not (np.isfinite(h) and h > 0):
@@ -281,9 +305,24 @@ class SundialsIntervalIntegrator:
         # the run's wall-clock limit (sim.limits): the C call cannot be interrupted by the alarm, so it ends
         # itself at the deadline (time.monotonic() is CLOCK_MONOTONIC) with a failure the caller reports
         deadline = current_limits().deadline or 0.0
+        args = (self._h, _ptr(y0), _ptr(p), _ptr(ua), _ptr(ub), h, n, _ptr(t_out), max_step, deadline, _ptr(out),
+                _ptr(outq), _ptr(st))
+        found = None
         with self._call_lock:
-            flag = self._dll.eb_run(self._h, _ptr(y0), _ptr(p), _ptr(ua), _ptr(ub), h, n, _ptr(t_out), max_step,
-                                    deadline, _ptr(out), _ptr(outq), _ptr(st))
+            if roots is None:
+                flag = self._dll.eb_run(*args)
+            else:
+                (z_idx, w_idx, w_val), cap = roots
+                z_idx, w_idx = (np.ascontiguousarray(a, np.intc) for a in (z_idx, w_idx))
+                w_val = np.ascontiguousarray(w_val, float)
+                if self._dll.eb_set_guards(self._h, z_idx.size, _iptr(z_idx), w_idx.size, _iptr(w_idx),
+                                           _ptr(w_val)):
+                    raise ValueError(f"event guards out of range for {self.ny} states: {roots[0]!r}")
+                rt, rd, ry = np.empty(cap), np.zeros((cap, 2), np.intc), np.empty((cap, self.ny))
+                nr = ctypes.c_int(0)
+                flag = self._dll.eb_run_roots(*args, cap, _ptr(rt), _iptr(rd), _ptr(ry), ctypes.byref(nr))
+                k = min(nr.value, cap)
+                found = {"t": rt[:k], "dir": rd[:k].astype(int), "x": ry[:k, :self.nx], "complete": nr.value <= cap}
             msg = self._dll.eb_message(self._h).decode(errors="replace") if flag else ""
         if flag:
             raise RuntimeError(f"IDAS (C SUNDIALS backend) failed: {msg}")
@@ -292,7 +331,7 @@ class SundialsIntervalIntegrator:
         self._last.stats = stats
         X = out[:, :self.nx]
         E = out[:, self.nx:] if self.options.power_states else e[None, :] + outq
-        return X, E
+        return X, E, found
 
     def symbolic(self, x, e, p, ua, ub, h):
         """The differentiable MX graph: through the CasADi backend with the same options (the C backend
