@@ -222,9 +222,10 @@ def test_wall_clock_limit_ends_a_c_call(leg, optimal):
     pv, x0 = _start(m, optimal, 0.004)
     t0 = time.perf_counter()
     with use_backend("sundials"), pytest.raises(WallClockExceeded):
-        # reference accuracy over 5 s in one C call: 24 776 steps, 1.2 s without the limit (measured)
+        # 5 s in one C call with steps of at most 10 µs: 500 000 steps, seconds without the limit (reference
+        # accuracy alone, 25 000 steps, took 1.2 s at load 9 but 0.15 s on a quiet machine: no deadline hit)
         simulate(m, pv, x0, np.full(m.nu, 0.5), (0.0, 5.0), accuracy="reference", max_chunk=5.0, dt_out=0.5,
-                 max_wall_s=0.3, max_steps_per_second=1e9)
+                 max_step=1e-5, max_wall_s=0.3, max_steps_per_second=1e9)
     assert time.perf_counter() - t0 < 1.0  # ended near the deadline, not after the whole call
 
 
