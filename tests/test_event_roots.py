@@ -12,7 +12,7 @@ import pytest
 from el_tensegrity.model import DISSIPATION_TERMS, build_model
 from el_tensegrity.sim import simulate
 from el_tensegrity.sim import sundials_backend as sb
-from el_tensegrity.sim.events import event_signals, linear_guards
+from el_tensegrity.sim.events import contact_guard_rows, event_signals
 from el_tensegrity.sim.integrators import IntegratorOptions, interval_integrator, use_backend
 
 S = importlib.import_module("el_tensegrity.sim.simulate")
@@ -40,35 +40,33 @@ def _leg_start(m, optimal, height):
     return pv, np.r_[q, v]
 
 
-def test_linear_guards_reproduce_the_guard_functions(leg, optimal):
+def test_contact_guard_rows_reproduce_the_guard_function(leg, optimal):
     pv = leg.parameters(optimal)
-    z_idx, w_idx, w_val = linear_guards(leg, pv)
+    rows = contact_guard_rows(leg)
+    assert len(rows) == leg.n_nodes
     X = np.random.default_rng(3).normal(scale=0.2, size=(50, leg.nx))
-    zmin, vz, _ = event_signals(leg, pv, X)
-    assert np.array_equal(zmin, X[:, z_idx].min(axis=1))
-    np.testing.assert_allclose(X[:, w_idx] @ w_val, vz, rtol=1e-13, atol=1e-15)
-    assert w_val.sum() == pytest.approx(1.0, rel=1e-12)  # mass weights / total mass
+    zmin, _, _ = event_signals(leg, pv, X)
+    assert np.array_equal(zmin, X[:, rows].min(axis=1))
 
 
 @needs_sundials
 def test_rootfinding_leaves_the_trajectory_unchanged_and_finds_the_zeros(leg, optimal):
     """A leg dropped from 4 mm, motor torque 0.5 -> 0 N·m: the same outputs with and without rootfinding
-    (it only inspects IDAS's steps), and the guards vanish at every root (to 1e-9 m, 1e-7 m/s)."""
+    (it only inspects IDAS's steps), and the lowest node height vanishes at every root (to 1e-9 m)."""
     pv, x0 = _leg_start(leg, optimal, 0.004)
     I = interval_integrator(leg, S._uniform(40), IntegratorOptions(backend="sundials"))
     e0 = np.zeros(len(DISSIPATION_TERMS) + leg.nu)
     ua, ub = np.full(leg.nu, 0.5), np.zeros(leg.nu)
     X, E = I(x0, e0, pv, ua, ub, 0.2)
-    X2, E2, roots = I.run_roots(x0, e0, pv, ua, ub, 0.2, linear_guards(leg, pv))
+    X2, E2, roots = I.run_roots(x0, e0, pv, ua, ub, 0.2, contact_guard_rows(leg))
     assert np.array_equal(X, X2) and np.array_equal(E, E2)
     assert roots["complete"] and roots["t"].size >= 2
     assert np.all(np.diff(roots["t"]) >= 0) and np.all((roots["t"] > 0) & (roots["t"] <= 0.2))
-    zmin, vz, _ = event_signals(leg, pv, roots["x"])
-    d = roots["dir"]
-    assert np.all(np.abs(zmin[d[:, 0] != 0]) < 1e-9) and np.all(np.abs(vz[d[:, 1] != 0]) < 1e-7)
-    assert np.any(d[:, 0] == -1)  # the touch-down
+    zmin, _, _ = event_signals(leg, pv, roots["x"])
+    assert np.all(np.abs(zmin) < 1e-9)
+    assert roots["dir"][0] == -1 and set(roots["dir"]) == {-1, 1}  # touch-down first, then bounces
     # a cap on the stored roots: the first ones kept, the rest counted
-    *_, few = I.run_roots(x0, e0, pv, ua, ub, 0.2, linear_guards(leg, pv), max_roots=1)
+    *_, few = I.run_roots(x0, e0, pv, ua, ub, 0.2, contact_guard_rows(leg), max_roots=1)
     assert not few["complete"] and few["t"].size == 1 and few["t"][0] == roots["t"][0]
 
 
@@ -125,8 +123,30 @@ def test_casadi_backend_still_reintegrates(bar, optimal):
 def test_root_locator_falls_back_without_a_matching_root():
     """No falling crossing in the interval (only a rising one): the locator gives None, the scan then
     re-integrates (``fallback``)."""
-    roots = {"t": np.array([0.0015]), "dir": np.array([[1, 0]]), "x": np.zeros((1, 6))}
+    roots = {"t": np.array([0.0015]), "dir": np.array([1]), "x": np.zeros((1, 6))}
     loc = S._RootLocator(roots, 1.0, fallback="re-integrate")
     assert loc.locate("touch-down", None, None, 1.001, 1.002) is None
     assert loc.locate("apex", None, None, 1.001, 1.002) is None
     assert loc.fallback == "re-integrate"
+
+
+@needs_sundials
+def test_a_failure_of_the_rootfinding_repeats_the_call_without_it(bar, optimal, monkeypatch):
+    """IDAS's rootfinding can fail on its own (``IDA_ILL_INPUT``: a guard zero at and very near a root):
+    the chunk is integrated again without it and the contact events re-integrated, as before rootfinding."""
+    pv = bar.parameters(optimal)
+    x0 = np.r_[0.0, 0, 0.02, 0.3, 0, 0.02, np.zeros(6)]
+    kw = dict(accuracy="legacy", max_steps_per_second=1e9)
+    with use_backend("sundials"):
+        ref = simulate(bar, pv, x0, None, (0.0, 0.1), event_location="reintegrate", **kw)
+
+        def broken(self, *a, **k):
+            raise RuntimeError("IDAS (C SUNDIALS backend) failed: IDA_ILL_INPUT at t = 0 s: Root found at and very "
+                               "near t")
+
+        monkeypatch.setattr(sb.SundialsIntervalIntegrator, "run_roots", broken)
+        r = simulate(bar, pv, x0, None, (0.0, 0.1), **kw)
+    assert r.stats["n_root_retries"] >= 1 and r.stats["n_events_rootfind"] == 0
+    assert np.array_equal(r.x, ref.x)
+    td, td_ref = r.event("touch-down"), ref.event("touch-down")
+    assert td["t"] == td_ref["t"] and td["com_vz"] == td_ref["com_vz"]

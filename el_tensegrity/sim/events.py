@@ -47,7 +47,8 @@ import numpy as np
 
 from ._cache import cached
 
-__all__ = ["Event", "EVENTS", "EVENT_KINDS", "GUARDS", "guard_functions", "guard", "event_signals", "linear_guards"]
+__all__ = ["Event", "EVENTS", "EVENT_KINDS", "GUARDS", "guard_functions", "guard", "event_signals",
+           "contact_guard_rows"]
 
 #: Guard Function names (see the module table).
 GUARDS = ("node_heights", "lowest_node_height", "com_height", "com_vertical_velocity", "ballistic_apex",
@@ -116,22 +117,11 @@ def _node_z_rows(model) -> list[int]:
     return list(range(2, model.nq, 3))
 
 
-def linear_guards(model, p):
-    r"""The two guards of the event scan as linear data for a rootfinder (the C backend's IDAS
-    rootfinding): ``(z_idx, w_idx, w_val)`` with ``lowest_node_height = min_i x[z_idx[i]]`` (m) and
-    ``com_vertical_velocity = Σ_k w_val[k] x[w_idx[k]]`` (m/s; ``w`` = ∂ż_G/∂x at ``p``: the nodes' mass
-    weights / total mass).  None when ``ż_G`` is not linear in the state (then it has no such form)."""
-    def build():
-        xs, ps = ca.SX.sym("x", model.nx), ca.SX.sym("p", model.layout.size)
-        J = ca.jacobian(guard_functions(model)["com_vertical_velocity"](xs, ps), xs)
-        return None if ca.depends_on(J, xs) else ca.Function("vz_weights", [ps], [ca.densify(J)])
-
-    W = cached(model, ("guards-linear",), build)
-    if W is None or not _node_z_rows(model):
-        return None
-    w = np.asarray(W(np.asarray(p, float).ravel())).ravel()
-    w_idx = np.flatnonzero(w)
-    return np.array(_node_z_rows(model)), w_idx, w[w_idx]
+def contact_guard_rows(model):
+    r"""The contact guard as data for a rootfinder (the C backend's IDAS rootfinding): the state rows
+    ``z_rows`` with ``lowest_node_height = min_i x[z_rows[i]]`` (m); None for a model without nodes."""
+    rows = _node_z_rows(model)
+    return np.array(rows) if rows else None
 
 
 def event_signals(model, p, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

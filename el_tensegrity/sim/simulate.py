@@ -38,6 +38,7 @@ never NaN.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -48,7 +49,7 @@ import numpy as np
 
 from ..control.actuation import PiecewiseLinear, piecewise_constant
 from ..model import DISSIPATION_TERMS, ENERGY_TERMS
-from .events import EVENT_KINDS, event_signals, linear_guards
+from .events import EVENT_KINDS, contact_guard_rows, event_signals
 from . import limits as _limits
 from .integrators import IntegratorOptions, interval_integrator, model_functions_for
 from .observables import LazyExtras, evaluate_mapped, observables
@@ -145,6 +146,7 @@ def _bucket(n: int) -> int:
     return 2 * e
 
 
+@functools.lru_cache(maxsize=64)
 def _uniform(n: int) -> tuple:
     return tuple(float(v) for v in np.linspace(0.0, 1.0, n + 1)[1:])
 
@@ -169,20 +171,31 @@ class _Stepper:
         self.n_steps = 0
         self.n_steps_refine = 0
         self.backends: set = set()  # which integrator backends ran ("casadi", "sundials")
-        self.roots = None  # the guards' zero crossings of the last call with ``guards`` (C backend only)
+        self.roots = None  # the guard's zero crossings of the last call with ``guards`` (C backend only)
+        self.n_root_retries = 0  # calls repeated without rootfinding
 
     def run(self, xa, ua, ub, T, n, refine: bool = False, guards=None):
         """Augmented states ``[x; e]`` (n × (nx + n_pow)) at ``n`` equally spaced outputs over ``(0, T]``.
-        ``guards`` (:func:`~el_tensegrity.sim.events.linear_guards`): on the C backend, IDAS also finds the
-        guards' zero crossings (``self.roots``, times from the call's start; None on CasADi's IDAS)."""
+        ``guards`` (the rows of :func:`~el_tensegrity.sim.events.contact_guard_rows`): on the C backend, IDAS
+        also finds the contact guard's zero crossings (``self.roots``, times from the call's start; None on
+        CasADi's IDAS).  Should IDAS's rootfinding itself fail (``IDA_ILL_INPUT``: a guard zero at and very
+        near a root), the call is repeated without it (``n_root_retries``): never a failure the plain call
+        would not have."""
         opts = self.opts if self.max_step is None else replace(self.opts, max_step=self.max_step / T)
         I = interval_integrator(self.model, _uniform(n), opts)
         self.roots = None
         try:
             with _limits.interruptible():  # the wall-clock alarm may end this call
+                X = None
                 if guards is not None and hasattr(I, "run_roots"):
-                    X, E, self.roots = I.run_roots(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T, guards)
-                else:
+                    try:
+                        X, E, self.roots = I.run_roots(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T, guards)
+                    except RuntimeError as exc:
+                        if "IDA_ILL_INPUT" not in str(exc) and "IDA_RTFUNC_FAIL" not in str(exc):
+                            raise
+                        self.n_root_retries += 1
+                        self.budget.note(I.n_steps)
+                if X is None:
                     X, E = I(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T)
         except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
             if _limits.interrupted_by_deadline(exc):
@@ -292,7 +305,8 @@ def simulate(model, params, x0, actuation=None, t_span=(0.0, 1.0), *, mode: str 
     t_arr, X_arr, U_arr, events = run.trimmed(stop_time)
     res = _assemble(model, p, t_arr, X_arr, U_arr, events, power_tol, mode)
     res.stats = {"n_steps": run.stepper.n_steps, "n_steps_refine": run.stepper.n_steps_refine,
-                 "n_events_rootfind": run.n_events_rootfind, "n_chunks": len(bounds) - 1, "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0],
+                 "n_events_rootfind": run.n_events_rootfind, "n_root_retries": run.stepper.n_root_retries,
+                 "n_chunks": len(bounds) - 1, "mode": mode, "accuracy": opts.accuracy, "rtol": opts.tolerances[0],
                  "atol": opts.tolerances[1], "backend": "+".join(sorted(run.stepper.backends)) or None}
     res.wall_time_s = time.perf_counter() - t_wall0
     return res
@@ -349,31 +363,58 @@ def _chunk_bounds(table, controller, t0: float, tf: float, max_chunk: float, con
     return fine
 
 
+class _Output:
+    """The dense output as it grows, one block per chunk: times (s), augmented states ``[x; e]`` (m, m/s,
+    J) and torques (N·m), joined into arrays once (:meth:`arrays`) instead of row by row."""
+
+    def __init__(self, t0, x0, u0):
+        self.t, self.x, self.u = [np.array([float(t0)])], [np.asarray(x0)[None, :]], [np.asarray(u0)[None, :]]
+
+    def append(self, t, X, U) -> None:
+        self.t.append(t)
+        self.x.append(X)
+        self.u.append(U)
+
+    @property
+    def t_last(self) -> float:
+        return float(self.t[-1][-1])
+
+    @property
+    def x_last(self) -> np.ndarray:
+        return self.x[-1][-1]
+
+    def copy(self) -> "_Output":
+        out = _Output.__new__(_Output)
+        out.t, out.x, out.u = list(self.t), list(self.x), list(self.u)
+        return out
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return np.concatenate(self.t), np.concatenate(self.x), np.concatenate(self.u)
+
+
 class _Run:
-    """The dense output of one :func:`simulate` run as it grows: times ``ts``, augmented states ``xs``
-    (``[x; e]``), torques ``us`` and events; :meth:`chunks` integrates, :meth:`trimmed` ends it at the stop
-    time."""
+    """The dense output of one :func:`simulate` run as it grows (``out``, an :class:`_Output`) and its
+    events; :meth:`chunks` integrates, :meth:`trimmed` ends it at the stop time."""
 
     def __init__(self, model, p, opts, max_step, x0, t0, dt_out, power_tol, controller, table):
         self.model, self.p, self.dt_out, self.power_tol = model, p, dt_out, power_tol
         self.controller, self.table = controller, table
         n_pow = len(DISSIPATION_TERMS) + model.nu
-        self.ts, self.xs, self.us = [t0], [np.r_[x0, np.zeros(n_pow)]], []
         u_first = controller(t0, x0[:model.nq], x0[model.nq:]) if controller else table(t0, "right")
-        self.us.append(np.asarray(u_first, float).ravel())
+        self.out = _Output(t0, np.r_[x0, np.zeros(n_pow)], np.asarray(u_first, float).ravel())
         self.events: list = []
         self.n_events_rootfind = 0  # events located at a root of IDAS's rootfinding
         self.stepper = _Stepper(model, p, opts, max_step,
                                 _limits.StepBudget(t0, dt_out, "simulate", rtol=opts.tolerances[0]),
-                                lambda err: _at_last_output(err, model, p, self.ts, self.xs, self.us, self.events,
-                                                            power_tol, self.stepper))
+                                lambda err: _at_last_output(err, model, p, self.out, self.events, power_tol,
+                                                            self.stepper))
 
     def _torques(self, a, b):
         """``(u_a, u_b)`` of the chunk ``[a, b]``: the controller's (held) or the table's."""
         model, nu = self.model, self.model.nu
         if self.controller is None:
             return self.table(a, "right"), self.table(b, "left")
-        xa = self.xs[-1]
+        xa = self.out.x_last
         ua = np.asarray(self.controller(a, xa[:model.nq], xa[model.nx // 2:model.nx]), float).ravel()
         if ua.size != nu or not np.all(np.isfinite(ua)):
             raise ValueError(f"controller returned {ua!r} at t = {a} s: need {nu} finite torques")
@@ -386,21 +427,20 @@ class _Run:
         ev_state = _EventState()
         stop_time = None
         # "auto": the contact events at the zero crossings IDAS's rootfinding finds (C backend)
-        guards = linear_guards(model, p) if detect_events and event_location == "auto" else None
+        guards = contact_guard_rows(model) if detect_events and event_location == "auto" else None
         for a, b in stepper.budget.windows(bounds, split=self.controller is None):
             T = b - a
             n_out = _bucket(int(math.ceil(T / self.dt_out - 1e-9)))
             ua, ub = self._torques(a, b)
             try:
-                Xc = _run_chunk(stepper, self.xs[-1], ua, ub, a, T, n_out, guards)
+                Xc = _run_chunk(stepper, self.out.x_last, ua, ub, a, T, n_out, guards)
             except SimulationError as err:
-                err.partial = _partial(model, p, self.ts, self.xs, self.us, self.events, self.power_tol, stepper,
-                                       err, ua, ub, a, T)
+                err.partial = _partial(model, p, self.out, self.events, self.power_tol, stepper, err, ua, ub, a, T)
                 raise
             s = np.linspace(0, 1, n_out + 1)[1:]
-            self.ts.extend(a + T * s)
-            self.xs.extend(Xc)
-            self.us.extend(ua[None, :] + (ub - ua)[None, :] * s[:, None])
+            t_prev, x_prev = self.out.t_last, self.out.x_last
+            tc = a + T * s
+            self.out.append(tc, Xc, ua[None, :] + (ub - ua)[None, :] * s[:, None])
             if detect_events:
                 rein = _refiner(stepper, ua, ub, a, T) if event_location != "hermite" else None
                 herm = _interpolator(model, p, ua, ub, a, T) if event_location != "reintegrate" else None
@@ -408,8 +448,7 @@ class _Run:
                     rein = _RootLocator(stepper.roots, a, rein)
                 refine = {k: (herm if event_location == "hermite" or (event_location == "auto" and k == "apex")
                               else rein) for k in EVENT_KINDS}
-                new = ev_state.scan(model, p, np.array(self.ts[-n_out - 1:]), np.array(self.xs[-n_out - 1:]),
-                                    refine)
+                new = ev_state.scan(model, p, np.r_[t_prev, tc], np.vstack([x_prev[None, :], Xc]), refine)
                 self.events.extend(new)
                 self.n_events_rootfind = ev_state.n_rootfind
                 if stop_at and stop_time is None:
@@ -418,7 +457,7 @@ class _Run:
                         stop_time = hit[0]["t"] + stop_delay
             if progress:
                 print(f"  simulate: t = {b:.3f} / {tf:.3f} s", file=sys.stderr, flush=True)
-            if stop_time is not None and self.ts[-1] >= stop_time:
+            if stop_time is not None and self.out.t_last >= stop_time:
                 break
             if b < tf:  # the run's bounds, between integrator calls
                 stepper.check_bounds(b)
@@ -428,7 +467,7 @@ class _Run:
         """``(t, X, U, events)`` as arrays, ended at ``stop_time`` (if it falls inside the output): the last
         piece integrated to it (the torque is linear inside an output interval), so that the final state —
         and the power balance there — is the integrator's, not an interpolation."""
-        t_arr, X_arr, U_arr, events = np.array(self.ts), np.array(self.xs), np.array(self.us), self.events
+        (t_arr, X_arr, U_arr), events = self.out.arrays(), self.events
         if stop_time is None or stop_time >= t_arr[-1]:
             return t_arr, X_arr, U_arr, events
         nu = self.model.nu
@@ -443,16 +482,16 @@ class _Run:
         return t_arr, X_arr, U_arr, [e for e in events if e["t"] <= stop_time]
 
 
-def _at_last_output(err, model, p, ts, xs, us, events, power_tol, stepper):
-    """A bound's error restated at the run's last stored output ``ts[-1]``: its time, state and the result
-    up to there (assembled on first access of ``err.partial``)."""
-    t_last, nx = float(ts[-1]), stepper.nx
+def _at_last_output(err, model, p, out, events, power_tol, stepper):
+    """A bound's error restated at the run's last stored output (of the :class:`_Output` ``out``): its
+    time, state and the result up to there (assembled on first access of ``err.partial``)."""
+    t_last, nx = out.t_last, stepper.nx
     if isinstance(err, _limits.WallClockExceeded):
         err = _limits.wall_error("simulate", _limits.current_limits(), t_reached=t_last)
-    err.x_last, err.t_last, err.t_reached, err.t_fail = xs[-1][:nx], t_last, t_last, t_last
-    err._x_aug = xs[-1]
-    ts, xs, us, events = list(ts), list(xs), list(us), list(events)
-    err.partial = lambda: _partial(model, p, ts, xs, us, events, power_tol, stepper, err, None, None, t_last, 1.0)
+    err.x_last, err.t_last, err.t_reached, err.t_fail = out.x_last[:nx], t_last, t_last, t_last
+    err._x_aug = out.x_last
+    out, events = out.copy(), list(events)
+    err.partial = lambda: _partial(model, p, out, events, power_tol, stepper, err, None, None, t_last, 1.0)
     return err
 
 
@@ -497,18 +536,18 @@ def _run_chunk(stepper: _Stepper, xa, ua, ub, a, T, n_out, guards=None):
     raise err
 
 
-def _partial(model, p, ts, xs, us, events, power_tol, stepper, err, ua, ub, a, T):
-    """The :class:`SimulationResult` up to the last good output before a failure (or None)."""
-    t, X, U = list(ts), list(xs), list(us)
+def _partial(model, p, out, events, power_tol, stepper, err, ua, ub, a, T):
+    """The :class:`SimulationResult` up to the last good output before a failure (or None); ``out`` the
+    run's :class:`_Output`."""
+    t, X, U = out.arrays()
     if err.t_last is not None and err.t_last > t[-1]:
-        t.append(err.t_last)
-        X.append(err._x_aug)
-        U.append(ua + (ub - ua) * (err.t_last - a) / T)
+        t = np.r_[t, err.t_last]
+        X = np.vstack([X, err._x_aug[None, :]])
+        U = np.vstack([U, (ua + (ub - ua) * (err.t_last - a) / T)[None, :]])
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PowerBalanceWarning)
-            res = _assemble(model, p, np.array(t), np.array(X), np.array(U), list(events), power_tol,
-                            stepper.opts.mode)
+            res = _assemble(model, p, t, X, U, list(events), power_tol, stepper.opts.mode)
     except Exception:  # noqa: BLE001 - a partial result is a courtesy; the integration error is what counts
         return None
     res.stats = {"n_steps": stepper.n_steps, "mode": stepper.opts.mode, "accuracy": stepper.opts.accuracy,
@@ -562,8 +601,7 @@ class _RootLocator:
     re-integrates the interval (:func:`_refiner`)."""
 
     def __init__(self, roots, a, fallback):
-        keep = roots["dir"][:, 0] != 0  # crossings of the lowest node height
-        self.t, self.dir, self.x = a + roots["t"][keep], roots["dir"][keep, 0], roots["x"][keep]
+        self.t, self.dir, self.x = a + roots["t"], roots["dir"], roots["x"]
         self.fallback = fallback
 
     def locate(self, kind, model, p, tl, tr):
@@ -592,7 +630,13 @@ class _EventState:
         if self.in_flight is None:
             # a run that starts airborne is in a flight phase whose apex is still to come
             self.in_flight = bool(zmin[0] > 0)
-        for k in range(len(t) - 1):
+        # only where the contact phase changes or ż_G crosses zero downwards can anything happen (the phase
+        # after sample k is zmin[k + 1] > 0): the loop visits those samples, in order
+        air = zmin > 0
+        cand = np.flatnonzero((air[1:] != air[:-1]) | ((vz[:-1] > 0) & (vz[1:] <= 0)))
+        if self.in_flight != air[0]:  # (not reached: the phase carried over is that of the first sample)
+            cand = np.union1d([0], cand)
+        for k in cand:
             seg = (t[k], X[k], t[k + 1], X[k + 1])
             if not self.in_flight and zmin[k + 1] > 0:
                 out.append(self._locate("take-off", model, p, seg, refine))

@@ -67,7 +67,7 @@ MAX_ORDER = 5
 #: fraction (0: IDAS's default 0.25; 0.5 measured on the 0.5 s ramp: 85 instead of 111 setups, 1 054
 #: instead of 991 steps, no faster)
 DELTA_CJ = 0.0
-#: zero crossings of the event guards stored per call of ``run_roots`` (the later ones are counted only)
+#: zero crossings of the contact guard stored per call of ``run_roots`` (the later ones are counted only)
 MAX_ROOTS = 256
 #: stats keys of the C call, in the order of its ``stats`` array (CasADi's IDAS names where it has them)
 _STATS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails", "njevals", "qlast")
@@ -189,7 +189,7 @@ def require():
     dll.eb_run_roots.restype = i
     dll.eb_run_roots.argtypes = [p, dp, dp, dp, dp, d, i, dp, d, d, dp, dp, dp, i, dp, ip, dp, ip]
     dll.eb_set_guards.restype = i
-    dll.eb_set_guards.argtypes = [p, i, ip, i, ip, dp]
+    dll.eb_set_guards.argtypes = [p, i, ip]
     dll.eb_free.restype = None
     dll.eb_free.argtypes = [p]
     dll.eb_message.restype = cp
@@ -271,15 +271,14 @@ class SundialsIntervalIntegrator:
     def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
         return self._run(x, e, p, ua, ub, h, None)[:2]
 
-    def run_roots(self, x, e, p, ua, ub, h, guards, max_roots: int = MAX_ROOTS):
-        r"""``__call__`` with IDAS rootfinding on two event guards: ``guards = (z_idx, w_idx, w_val)`` (see
-        :func:`~el_tensegrity.sim.events.linear_guards`), ``g₀ = min_i x[z_idx[i]]`` (m) and
-        ``g₁ = Σ_k w_val[k] x[w_idx[k]]`` (m/s).  Returns ``(X, E, roots)``; ``roots`` holds ``t`` (s from the
-        interval's start), ``dir`` (n × 2: +1 rising, −1 falling, 0 not crossing; g₀ then g₁) and ``x``
+    def run_roots(self, x, e, p, ua, ub, h, z_rows, max_roots: int = MAX_ROOTS):
+        r"""``__call__`` with IDAS rootfinding on the contact guard ``g = min_i x[z_rows[i]]`` (m, the lowest
+        node height: :func:`~el_tensegrity.sim.events.contact_guard_rows`).  Returns ``(X, E, roots)``;
+        ``roots`` holds ``t`` (s from the interval's start), ``dir`` (+1 rising, −1 falling) and ``x``
         (n × nx, the state on IDAS's interpolating polynomial at ``t``) of every crossing IDAS found, in
         time order (the first ``max_roots``; ``complete`` says whether that was all of them).  The steps and
         outputs are those of ``__call__``: rootfinding only inspects the steps IDAS takes anyway."""
-        return self._run(x, e, p, ua, ub, h, (guards, int(max_roots)))
+        return self._run(x, e, p, ua, ub, h, (z_rows, int(max_roots)))
 
     def _run(self, x, e, p, ua, ub, h, roots):
         self._last.stats = {}
@@ -312,13 +311,11 @@ class SundialsIntervalIntegrator:
             if roots is None:
                 flag = self._dll.eb_run(*args)
             else:
-                (z_idx, w_idx, w_val), cap = roots
-                z_idx, w_idx = (np.ascontiguousarray(a, np.intc) for a in (z_idx, w_idx))
-                w_val = np.ascontiguousarray(w_val, float)
-                if self._dll.eb_set_guards(self._h, z_idx.size, _iptr(z_idx), w_idx.size, _iptr(w_idx),
-                                           _ptr(w_val)):
-                    raise ValueError(f"event guards out of range for {self.ny} states: {roots[0]!r}")
-                rt, rd, ry = np.empty(cap), np.zeros((cap, 2), np.intc), np.empty((cap, self.ny))
+                z_rows, cap = roots
+                z_rows = np.ascontiguousarray(z_rows, np.intc)
+                if self._dll.eb_set_guards(self._h, z_rows.size, _iptr(z_rows)):
+                    raise ValueError(f"contact guard rows out of range for {self.ny} states: {roots[0]!r}")
+                rt, rd, ry = np.empty(cap), np.zeros(cap, np.intc), np.empty((cap, self.ny))
                 nr = ctypes.c_int(0)
                 flag = self._dll.eb_run_roots(*args, cap, _ptr(rt), _iptr(rd), _ptr(ry), ctypes.byref(nr))
                 k = min(nr.value, cap)

@@ -154,11 +154,9 @@ typedef struct {
   int initialised;
   long n_rhs, n_jac;
   int jac_error;
-  /* event guards for IDAS rootfinding (eb_run_roots): g0 = min_i y[z_idx[i]] (the lowest node height, m),
-   * g1 = sum_k w_val[k] y[w_idx[k]] (the COM vertical velocity, m/s: linear in the state) */
-  int nz, nw;
-  int *z_idx, *w_idx;
-  double *w_val;
+  /* the event guard of IDAS's rootfinding (eb_run_roots): g = min_i y[z_idx[i]], the lowest node height (m) */
+  int nz;
+  int *z_idx;
   char msg[MSG], idas_msg[MSG];
 } Solver;
 
@@ -257,16 +255,14 @@ static int jacfn(realtype t, realtype cj, N_Vector yy, N_Vector yp, N_Vector rr,
   return 0;
 }
 
-/* the two event guards (see Solver): IDAS locates their zero crossings on its interpolating polynomial */
+/* the contact guard (see Solver): IDAS locates its zero crossings on its interpolating polynomial */
 static int rootfn(realtype t, N_Vector yy, N_Vector yp, realtype *g, void *ud) {
   Solver *S = ud;
   const double *y = N_VGetArrayPointer(yy);
-  double zmin = y[S->z_idx[0]], s = 0.0;
+  double zmin = y[S->z_idx[0]];
   for (int i = 1; i < S->nz; i++)
     if (y[S->z_idx[i]] < zmin) zmin = y[S->z_idx[i]];
-  for (int k = 0; k < S->nw; k++) s += S->w_val[k] * y[S->w_idx[k]];
   g[0] = zmin;
-  g[1] = s;
   return 0;
 }
 
@@ -397,8 +393,6 @@ void eb_free(void *h) {
   free(S->xdot);
   free(S->pow);
   free(S->z_idx);
-  free(S->w_idx);
-  free(S->w_val);
   /* the model library stays loaded (CasADi holds it too; dlclose would only drop a reference) */
   free(S);
 }
@@ -458,18 +452,17 @@ static int run(Solver *S, const double *y0, const double *p, const double *ua, c
   IDASetMaxStep(S->mem, max_step > 0 ? max_step : 0.0);
   IDASetStopTime(S->mem, T); /* never step past the interval: the torque is linear inside it only */
   /* rootfinding only inspects the steps IDAS takes anyway: the step sequence and outputs are the same */
-  if ((flag = IDARootInit(S->mem, n_roots ? 2 : 0, rootfn))) return fail(S, flag, 0.0, "IDARootInit");
+  if ((flag = IDARootInit(S->mem, n_roots ? 1 : 0, rootfn))) return fail(S, flag, 0.0, "IDARootInit");
   if (n_roots) *n_roots = 0;
   double tret = 0.0;
   for (int k = 0; k < n_out; k++) {
     flag = IDASolve(S->mem, t_out[k], &tret, S->yy, S->yp, IDA_NORMAL);
     while (flag == IDA_ROOT_RETURN) { /* a guard crossed zero at tret: note it (the first max_roots), go on */
       if (*n_roots < max_roots) {
-        int info[2] = {0, 0};
+        int info[1] = {0};
         IDAGetRootInfo(S->mem, info);
         root_t[*n_roots] = tret;
-        root_dir[2 * *n_roots] = info[0];
-        root_dir[2 * *n_roots + 1] = info[1];
+        root_dir[*n_roots] = info[0];
         memcpy(root_y + (long)*n_roots * S->ny, y, S->ny * sizeof(double));
       }
       ++*n_roots;
@@ -511,33 +504,24 @@ int eb_run(void *h, const double *y0, const double *p, const double *ua, const d
   return run(h, y0, p, ua, ub, T, n_out, t_out, max_step, deadline, out, outq, stats, 0, NULL, NULL, NULL, NULL);
 }
 
-/* Set the event guards of eb_run_roots: nz state indices whose minimum is g0, and g1 = sum_k w_val[k]
- * y[w_idx[k]] (nw terms).  Returns 0, or -1 (indices out of range, nz < 1). */
-int eb_set_guards(void *h, int nz, const int *z_idx, int nw, const int *w_idx, const double *w_val) {
+/* Set the guard of eb_run_roots: the nz state indices whose minimum it is.  Returns 0, or -1 (an index out
+ * of range, nz < 1). */
+int eb_set_guards(void *h, int nz, const int *z_idx) {
   Solver *S = h;
-  if (nz < 1 || nw < 0) return -1;
+  if (nz < 1) return -1;
   for (int i = 0; i < nz; i++)
     if (z_idx[i] < 0 || z_idx[i] >= S->ny) return -1;
-  for (int k = 0; k < nw; k++)
-    if (w_idx[k] < 0 || w_idx[k] >= S->ny) return -1;
   free(S->z_idx);
-  free(S->w_idx);
-  free(S->w_val);
   S->z_idx = malloc(nz * sizeof(int));
-  S->w_idx = malloc((nw + 1) * sizeof(int));
-  S->w_val = malloc((nw + 1) * sizeof(double));
   memcpy(S->z_idx, z_idx, nz * sizeof(int));
-  memcpy(S->w_idx, w_idx, nw * sizeof(int));
-  memcpy(S->w_val, w_val, nw * sizeof(double));
   S->nz = nz;
-  S->nw = nw;
   return 0;
 }
 
-/* eb_run with IDAS rootfinding on the guards of eb_set_guards (which must have been called): every zero
- * crossing found (in time order) gives root_t (s from the interval's start), root_dir (2 per root: +1
- * rising, -1 falling, 0 for the guard that did not cross; guard 0 then 1) and root_y (ny values, the
- * state on IDAS's interpolant at root_t); the first max_roots are stored, *n_roots counts all. */
+/* eb_run with IDAS rootfinding on the guard of eb_set_guards (which must have been called): every zero
+ * crossing found (in time order) gives root_t (s from the interval's start), root_dir (+1 rising, -1
+ * falling) and root_y (ny values, the state on IDAS's interpolant at root_t); the first max_roots are
+ * stored, *n_roots counts all. */
 int eb_run_roots(void *h, const double *y0, const double *p, const double *ua, const double *ub, double T, int n_out,
                  const double *t_out, double max_step, double deadline, double *out, double *outq, double *stats,
                  int max_roots, double *root_t, int *root_dir, double *root_y, int *n_roots) {
