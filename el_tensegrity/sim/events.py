@@ -4,7 +4,8 @@ The same Functions serve :func:`~el_tensegrity.sim.simulate` (its event scan eva
 the dense output), an optimal-control problem (as path constraints or terminal conditions) and
 controllers (phase detection).  Every Function has inputs ``x`` (the state ``[q; v]``, nx) and ``p`` (the
 runtime parameter vector); :func:`guard_functions` returns them, built once per model (cached in the
-simulation layer's cache).
+simulation layer's cache).  :func:`contact_guard_rows` gives ``lowest_node_height`` as plain data (the
+state rows it is the minimum of) for the C backend's IDAS rootfinding.
 
 =========================  ==========  ===================================================================
 Function                   output      definition

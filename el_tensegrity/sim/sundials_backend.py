@@ -20,6 +20,10 @@ CasADi's ``idas`` plugin.  What it does differently (docs/performance.md, sectio
   (``IDASVtolerances``; the weighted error norm equals the CasADi backend's scaled-state one), the power
   integrals inside the error test (``power_states``) or IDAS quadratures outside it.
 
+:meth:`SundialsIntervalIntegrator.run_roots` adds IDAS's rootfinding (``IDARootInit``) on the contact guard
+``min_i z_i`` (what :func:`~el_tensegrity.sim.simulate` locates take-off and touch-down with): the steps and
+outputs stay those of the plain call, the crossings come back with their times and states.
+
 Numeric only: the C backend computes no sensitivities.  :meth:`SundialsIntervalIntegrator.symbolic` (what
 :func:`~el_tensegrity.sim.integrator` chains into differentiable Functions) uses the CasADi backend with the
 same options, so gradients are unchanged.
