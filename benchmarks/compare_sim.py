@@ -4,8 +4,10 @@ section 8): ``python benchmarks/compare_sim.py [--src OTHER_CHECKOUT] [--rounds 
 Each round runs one child process per checkout (this one, then ``--src`` via PYTHONPATH), alternating, so
 both see the same load; a child warms up (first call: library loads), then times ``--repeat`` standard
 jumps and ``--repeat`` release jumps (default path: accuracy "default", events "auto", the default
-backend) and reports the medians, the IDAS steps (trajectory and event refinement), the events (time,
-COM height and vertical velocity) and the load average.  The last line compares: median of the per-round
+backend) and reports the medians: the whole call, the time inside the interval integrator's calls
+(trajectory ``integration_s``, event refinement ``refine_s``), the rest (``python_s``: dense output, event
+scan, bookkeeping), the process's first call (``first_s``); the IDAS steps, the events (time, COM height
+and vertical velocity) and the load average.  The last line compares: median of the per-round
 medians, ratio other ÷ this, and the largest event differences.
 """
 
@@ -28,6 +30,21 @@ def child(repeat: int) -> dict:
     import el_tensegrity as et
     from el_tensegrity.scenarios import release_jump, rest_state, standard_jump
 
+    import importlib
+
+    S = importlib.import_module("el_tensegrity.sim.simulate")
+    spent = {"main": 0.0, "refine": 0.0}  # wall inside the interval integrator's calls, per run
+    run0 = S._Stepper.run
+
+    def timed_run(self, *a, **k):
+        t0 = time.perf_counter()
+        try:
+            return run0(self, *a, **k)
+        finally:
+            refine = k.get("refine", a[5] if len(a) > 5 else False)
+            spent["refine" if refine else "main"] += time.perf_counter() - t0
+
+    S._Stepper.run = timed_run
     m = et.build_model(ground=True)
     par = et.preset("optimal")
     pv = m.parameters(par)
@@ -37,13 +54,21 @@ def child(repeat: int) -> dict:
             "release": lambda: release_jump(m, pv, stop_at="touch-down", stop_delay=0.5)}
     out = {"load": os.getloadavg()[0], "source": et.__file__}
     for name, fn in jobs.items():
-        fn()  # warm-up
-        ts = []
+        t0 = time.perf_counter()
+        fn()  # the first call of the process (integrator objects, maps, libraries)
+        first = time.perf_counter() - t0
+        ts, main, refine = [], [], []
         for _ in range(repeat):
+            spent.update(main=0.0, refine=0.0)
             t0 = time.perf_counter()
             res, mt = fn()
             ts.append(time.perf_counter() - t0)
-        out[name] = {"median_s": statistics.median(ts), "times_s": ts, "apex_m": mt.get("apex_com_height_m"),
+            main.append(spent["main"])
+            refine.append(spent["refine"])
+        rest = [t - a - b for t, a, b in zip(ts, main, refine)]
+        out[name] = {"median_s": statistics.median(ts), "first_s": first, "times_s": ts,
+                     "integration_s": statistics.median(main), "refine_s": statistics.median(refine),
+                     "python_s": statistics.median(rest), "apex_m": mt.get("apex_com_height_m"),
                      "n_steps": res.stats["n_steps"], "n_steps_refine": res.stats.get("n_steps_refine"),
                      "backend": res.stats.get("backend"),
                      "events": [(e["kind"], e["t"], e["com_z"], e["com_vz"]) for e in res.events],
@@ -74,6 +99,8 @@ def main(argv) -> None:
     for job in ("jump", "release"):
         med = {s: statistics.median(r[job]["median_s"] for r in runs[s]) for s in sides}
         summary[job] = {f"median_s[{s}]": v for s, v in med.items()}
+        for part in ("first_s", "integration_s", "refine_s", "python_s"):
+            summary[job].update({f"{part}[{s}]": statistics.median(r[job][part] for r in runs[s]) for s in sides})
         if src:
             a, b = runs["this"][-1][job], runs["other"][-1][job]
             summary[job]["ratio_other_over_this"] = med["other"] / med["this"]
