@@ -39,6 +39,22 @@ def test_zero_copy_mapped_call_equals_casadis_map():
         assert np.array_equal(g, r)
 
 
+def test_blocks_of_the_mapped_call_are_bit_for_bit_one_map():
+    """More than MAP_BLOCK samples go through one map of that size, block by block (the last one padded):
+    the same numbers as one map over every sample, to the last bit; zero samples give empty arrays."""
+    from el_tensegrity.sim.observables import MAP_BLOCK
+
+    x = ca.SX.sym("x", 3)
+    p = ca.SX.sym("p", 2)
+    f = ca.Function("g", [x, p], [ca.exp(x[0]) * p[0] + ca.sqrt(x[1] ** 2 + p[1]), x[2] / (1 + x[0] ** 2)])
+    rng = np.random.default_rng(7)
+    for n in (MAP_BLOCK - 1, MAP_BLOCK, MAP_BLOCK + 1, 3 * MAP_BLOCK + 17):
+        X, P = rng.normal(size=(3, n)), rng.normal(size=2) ** 2
+        got, ref = evaluate_mapped(f, [X, P], n), _reference(f, [X, np.tile(P[:, None], (1, n))], n)
+        assert all(g.shape == r.shape and np.array_equal(g, r) for g, r in zip(got, ref)), n
+    assert [o.shape for o in evaluate_mapped(f, [np.zeros((3, 0)), P], 0)] == [(0, 1), (0, 1)]
+
+
 def test_compiled_energies_equal_the_interpreted(optimal, tmp_path, monkeypatch):
     monkeypatch.setenv("EL_TENSEGRITY_CACHE", str(tmp_path))
     m = build_model(prism(legs=True), "jointed", ground=True)

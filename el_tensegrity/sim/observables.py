@@ -114,6 +114,8 @@ def evaluate_mapped(fn: ca.Function, args, n: int) -> list[np.ndarray]:
         out = fn.map(n)(*args)
         out = out if isinstance(out, (tuple, list)) else (out,)
         return [np.asarray(o.full()).T for o in out]
+    if n == 0:
+        return [np.empty((0, fn.numel_out(i))) for i in range(fn.n_out())]
     B = n if n <= MAP_BLOCK else MAP_BLOCK
     n_pad = -(-n // B) * B
     F = _mapped(fn, B, reduce_in)
