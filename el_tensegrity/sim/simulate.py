@@ -194,7 +194,6 @@ class _Stepper:
                         if "IDA_ILL_INPUT" not in str(exc) and "IDA_RTFUNC_FAIL" not in str(exc):
                             raise
                         self.n_root_retries += 1
-                        self.budget.note(I.n_steps)
                 if X is None:
                     X, E = I(xa[:self.nx], xa[self.nx:], self.p, ua, ub, T)
         except (Exception, _limits._Deadline) as exc:  # an interrupted CasADi call may end in any error
@@ -606,9 +605,11 @@ class _RootLocator:
 
     def locate(self, kind, model, p, tl, tr):
         """The event dict (as :meth:`_EventState._locate` gives it) or None (no crossing found)."""
+        if kind not in ("take-off", "touch-down"):
+            return None
         want = 1 if kind == "take-off" else -1
         k = np.flatnonzero((self.t > tl) & (self.t <= tr) & (self.dir == want))
-        if kind not in ("take-off", "touch-down") or k.size == 0:
+        if k.size == 0:
             return None
         xe = self.x[k[0]]
         zmin, vz, zc = event_signals(model, p, xe[None, :])
