@@ -270,6 +270,7 @@ class SundialsIntervalIntegrator:
         self._h, self._dll = h, dll
         self._finalizer = weakref.finalize(self, dll.eb_free, h)
         self._call_lock = threading.Lock()  # one IDAS memory per integrator: calls are serialised
+        self._roots_buf = None  # run_roots's output buffers (times, directions, states), reused
         self._last = threading.local()
 
     def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
@@ -319,11 +320,14 @@ class SundialsIntervalIntegrator:
                 z_rows = np.ascontiguousarray(z_rows, np.intc)
                 if self._dll.eb_set_guards(self._h, z_rows.size, _iptr(z_rows)):
                     raise ValueError(f"contact guard rows out of range for {self.ny} states: {roots[0]!r}")
-                rt, rd, ry = np.empty(cap), np.zeros(cap, np.intc), np.empty((cap, self.ny))
+                if self._roots_buf is None or self._roots_buf[0].size != cap:  # kept: a chunk is often short
+                    self._roots_buf = (np.empty(cap), np.zeros(cap, np.intc), np.empty((cap, self.ny)))
+                rt, rd, ry = self._roots_buf
                 nr = ctypes.c_int(0)
                 flag = self._dll.eb_run_roots(*args, cap, _ptr(rt), _iptr(rd), _ptr(ry), ctypes.byref(nr))
                 k = min(nr.value, cap)
-                found = {"t": rt[:k], "dir": rd[:k].astype(int), "x": ry[:k, :self.nx], "complete": nr.value <= cap}
+                found = {"t": rt[:k].copy(), "dir": rd[:k].astype(int), "x": ry[:k, :self.nx].copy(),
+                         "complete": nr.value <= cap}
             msg = self._dll.eb_message(self._h).decode(errors="replace") if flag else ""
         if flag:
             raise RuntimeError(f"IDAS (C SUNDIALS backend) failed: {msg}")
