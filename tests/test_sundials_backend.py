@@ -213,8 +213,8 @@ def test_standard_jump_apex_within_half_a_percent_of_the_reference(optimal):
 @needs_sundials
 def test_wall_clock_limit_ends_a_c_call(leg, optimal):
     """The C call cannot be interrupted by the alarm: it ends itself at the run's deadline (checked in its
-    residual function), and simulate reports WallClockExceeded (the run bounds of sim.limits). Deterministic:
-    the deadline is made to pass before the call, so the C code must see it at its first residual."""
+    residual function), and simulate reports WallClockExceeded (the run bounds of sim.limits). First deterministically (the deadline made to
+    pass before the call: the C code must see it at its first residual), then inside a call that lasts seconds."""
     import time
 
     from el_tensegrity.sim.limits import WallClockExceeded, run_limits
@@ -229,9 +229,14 @@ def test_wall_clock_limit_ends_a_c_call(leg, optimal):
         time.sleep(0.01)  # the deadline passes outside the C call (the alarm only marks it there)
         with pytest.raises(RuntimeError, match="wall-clock deadline of the run passed"):
             I(*args)
-    with use_backend("sundials"), pytest.raises(WallClockExceeded, match="max_wall_s"):
+    # and inside a running call: ended near the deadline, not after the whole call
+    t0 = time.perf_counter()
+    with use_backend("sundials"), pytest.raises(WallClockExceeded):
+        # 5 s in one C call with steps of at most 10 µs: 500 000 steps, seconds without the limit (reference
+        # accuracy alone, 25 000 steps, took 1.2 s at load 9 but 0.15 s on a quiet machine: no deadline hit)
         simulate(m, pv, x0, np.full(m.nu, 0.5), (0.0, 5.0), accuracy="reference", max_chunk=5.0, dt_out=0.5,
-                 max_wall_s=1e-3, max_steps_per_second=1e9)
+                 max_step=1e-5, max_wall_s=0.3, max_steps_per_second=1e9)
+    assert time.perf_counter() - t0 < 1.0  # ended near the deadline, not after the whole call
 
 
 @needs_sundials

@@ -4,7 +4,8 @@ The same Functions serve :func:`~el_tensegrity.sim.simulate` (its event scan eva
 the dense output), an optimal-control problem (as path constraints or terminal conditions) and
 controllers (phase detection).  Every Function has inputs ``x`` (the state ``[q; v]``, nx) and ``p`` (the
 runtime parameter vector); :func:`guard_functions` returns them, built once per model (cached in the
-simulation layer's cache).
+simulation layer's cache).  :func:`contact_guard_rows` gives ``lowest_node_height`` as plain data (the
+state rows it is the minimum of) for the C backend's IDAS rootfinding.
 
 =========================  ==========  ===================================================================
 Function                   output      definition
@@ -47,7 +48,8 @@ import numpy as np
 
 from ._cache import cached
 
-__all__ = ["Event", "EVENTS", "EVENT_KINDS", "GUARDS", "guard_functions", "guard", "event_signals"]
+__all__ = ["Event", "EVENTS", "EVENT_KINDS", "GUARDS", "guard_functions", "guard", "event_signals",
+           "contact_guard_rows"]
 
 #: Guard Function names (see the module table).
 GUARDS = ("node_heights", "lowest_node_height", "com_height", "com_vertical_velocity", "ballistic_apex",
@@ -92,7 +94,7 @@ def _build(model) -> dict[str, ca.Function]:
     p = ca.SX.sym("p", model.layout.size)
     q, v = x[:nq], x[nq:]
     com, com_vel, _ = model["com"](q, v, p)
-    z = q[2::3]
+    z = x[_node_z_rows(model)]
     zmin = ca.mmin(z)
     g = p[model.layout.slice("gravity")]
     vz_up = ca.fmax(com_vel[2], 0)
@@ -109,6 +111,18 @@ def _build(model) -> dict[str, ca.Function]:
                                      ["lowest_node_height", "com_vertical_velocity", "com_height"]),
     }
     return F
+
+
+def _node_z_rows(model) -> list[int]:
+    """The rows of the state holding the node heights ``z_i`` (q stacks the nodes' x, y, z)."""
+    return list(range(2, model.nq, 3))
+
+
+def contact_guard_rows(model):
+    r"""The contact guard as data for a rootfinder (the C backend's IDAS rootfinding): the state rows
+    ``z_rows`` with ``lowest_node_height = min_i x[z_rows[i]]`` (m); None for a model without nodes."""
+    rows = _node_z_rows(model)
+    return np.array(rows) if rows else None
 
 
 def event_signals(model, p, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

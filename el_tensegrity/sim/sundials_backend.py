@@ -20,6 +20,10 @@ CasADi's ``idas`` plugin.  What it does differently (docs/performance.md, sectio
   (``IDASVtolerances``; the weighted error norm equals the CasADi backend's scaled-state one), the power
   integrals inside the error test (``power_states``) or IDAS quadratures outside it.
 
+:meth:`SundialsIntervalIntegrator.run_roots` adds IDAS's rootfinding (``IDARootInit``) on the contact guard
+``min_i z_i`` (what :func:`~el_tensegrity.sim.simulate` locates take-off and touch-down with): the steps and
+outputs stay those of the plain call, the crossings come back with their times and states.
+
 Numeric only: the C backend computes no sensitivities.  :meth:`SundialsIntervalIntegrator.symbolic` (what
 :func:`~el_tensegrity.sim.integrator` chains into differentiable Functions) uses the CasADi backend with the
 same options, so gradients are unchanged.
@@ -67,6 +71,8 @@ MAX_ORDER = 5
 #: fraction (0: IDAS's default 0.25; 0.5 measured on the 0.5 s ramp: 85 instead of 111 setups, 1 054
 #: instead of 991 steps, no faster)
 DELTA_CJ = 0.0
+#: zero crossings of the contact guard stored per call of ``run_roots`` (the later ones are counted only)
+MAX_ROOTS = 256
 #: stats keys of the C call, in the order of its ``stats`` array (CasADi's IDAS names where it has them)
 _STATS = ("nsteps", "nfevals", "nlinsetups", "netfails", "nniters", "nncfails", "njevals", "qlast")
 
@@ -183,6 +189,11 @@ def require():
     dll.eb_new.argtypes = [cp, cp, cp, i, i, i, i, i, i, i, i, i, d, dp, l_, i, d, ctypes.c_char_p]
     dll.eb_run.restype = i
     dll.eb_run.argtypes = [p, dp, dp, dp, dp, d, i, dp, d, d, dp, dp, dp]
+    ip = ctypes.POINTER(ctypes.c_int)
+    dll.eb_run_roots.restype = i
+    dll.eb_run_roots.argtypes = [p, dp, dp, dp, dp, d, i, dp, d, d, dp, dp, dp, i, dp, ip, dp, ip]
+    dll.eb_set_guards.restype = i
+    dll.eb_set_guards.argtypes = [p, i, ip]
     dll.eb_free.restype = None
     dll.eb_free.argtypes = [p]
     dll.eb_message.restype = cp
@@ -203,6 +214,10 @@ def available() -> tuple[bool, str]:
 
 def _ptr(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def _iptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
 
 
 # ---------------------------------------------------------------------------------------------- one interval
@@ -255,9 +270,22 @@ class SundialsIntervalIntegrator:
         self._h, self._dll = h, dll
         self._finalizer = weakref.finalize(self, dll.eb_free, h)
         self._call_lock = threading.Lock()  # one IDAS memory per integrator: calls are serialised
+        self._roots_buf = None  # run_roots's output buffers (times, directions, states), reused
         self._last = threading.local()
 
     def __call__(self, x, e, p, ua, ub, h) -> tuple[np.ndarray, np.ndarray]:
+        return self._run(x, e, p, ua, ub, h, None)[:2]
+
+    def run_roots(self, x, e, p, ua, ub, h, z_rows, max_roots: int = MAX_ROOTS):
+        r"""``__call__`` with IDAS rootfinding on the contact guard ``g = min_i x[z_rows[i]]`` (m, the lowest
+        node height: :func:`~el_tensegrity.sim.events.contact_guard_rows`).  Returns ``(X, E, roots)``;
+        ``roots`` holds ``t`` (s from the interval's start), ``dir`` (+1 rising, −1 falling) and ``x``
+        (n × nx, the state on IDAS's interpolating polynomial at ``t``) of every crossing IDAS found, in
+        time order (the first ``max_roots``; ``complete`` says whether that was all of them).  The steps and
+        outputs are those of ``__call__``: rootfinding only inspects the steps IDAS takes anyway."""
+        return self._run(x, e, p, ua, ub, h, (z_rows, int(max_roots)))
+
+    def _run(self, x, e, p, ua, ub, h, roots):
         self._last.stats = {}
         h = float(h)
         if not (np.isfinite(h) and h > 0):
@@ -281,9 +309,25 @@ class SundialsIntervalIntegrator:
         # the run's wall-clock limit (sim.limits): the C call cannot be interrupted by the alarm, so it ends
         # itself at the deadline (time.monotonic() is CLOCK_MONOTONIC) with a failure the caller reports
         deadline = current_limits().deadline or 0.0
+        args = (self._h, _ptr(y0), _ptr(p), _ptr(ua), _ptr(ub), h, n, _ptr(t_out), max_step, deadline, _ptr(out),
+                _ptr(outq), _ptr(st))
+        found = None
         with self._call_lock:
-            flag = self._dll.eb_run(self._h, _ptr(y0), _ptr(p), _ptr(ua), _ptr(ub), h, n, _ptr(t_out), max_step,
-                                    deadline, _ptr(out), _ptr(outq), _ptr(st))
+            if roots is None:
+                flag = self._dll.eb_run(*args)
+            else:
+                z_rows, cap = roots
+                z_rows = np.ascontiguousarray(z_rows, np.intc)
+                if self._dll.eb_set_guards(self._h, z_rows.size, _iptr(z_rows)):
+                    raise ValueError(f"contact guard rows out of range for {self.ny} states: {roots[0]!r}")
+                if self._roots_buf is None or self._roots_buf[0].size != cap:  # kept: a chunk is often short
+                    self._roots_buf = (np.empty(cap), np.zeros(cap, np.intc), np.empty((cap, self.ny)))
+                rt, rd, ry = self._roots_buf
+                nr = ctypes.c_int(0)
+                flag = self._dll.eb_run_roots(*args, cap, _ptr(rt), _iptr(rd), _ptr(ry), ctypes.byref(nr))
+                k = min(nr.value, cap)
+                found = {"t": rt[:k].copy(), "dir": rd[:k].astype(int), "x": ry[:k, :self.nx].copy(),
+                         "complete": nr.value <= cap}
             msg = self._dll.eb_message(self._h).decode(errors="replace") if flag else ""
         if flag:
             raise RuntimeError(f"IDAS (C SUNDIALS backend) failed: {msg}")
@@ -292,7 +336,7 @@ class SundialsIntervalIntegrator:
         self._last.stats = stats
         X = out[:, :self.nx]
         E = out[:, self.nx:] if self.options.power_states else e[None, :] + outq
-        return X, E
+        return X, E, found
 
     def symbolic(self, x, e, p, ua, ub, h):
         """The differentiable MX graph: through the CasADi backend with the same options (the C backend
