@@ -332,18 +332,33 @@ class OCPInner:
         self.last = None
 
     @staticmethod
-    def value_gradient_wrt_par(ocp, z, act_tol: float = 1e-6):
-        """``(J*, dJ*/dpar)`` at the OCP optimum ``z``: the envelope theorem with the multipliers of the active
-        constraint rows and z-bounds, from least squares on ``∇_z J = Σ_A μ_i ∇_z g_i + Σ_B ν_j e_j``;
-        ``dJ*/dpar = ∂J/∂par − Σ_A μ_i ∂g_i/∂par`` (the bounds on z do not depend on par)."""
+    def value_gradient_wrt_par(ocp, z, seeds=None, act_tol: float = 1e-6):
+        """``(J*, dJ*/dpar · seeds)`` at the OCP optimum ``z``: the envelope theorem with the multipliers of the
+        active constraint rows and z-bounds, from least squares on ``∇_z J = Σ_A μ_i ∇_z g_i + Σ_B ν_j e_j``;
+        ``dJ*/dpar = ∂J/∂par − Σ_A μ_i ∂g_i/∂par`` (the bounds on z do not depend on par), projected on the
+        columns of ``seeds`` (n_par × k; default the identity: the whole ``dJ*/dpar``, k = n_par directions).
+
+        Every derivative is a *forward* directional derivative (IDAS forward sensitivities, ``n_z`` directions
+        for the z-Jacobians, k for the par part).  Not the reverse mode CasADi picks for ``jacobian`` of a
+        scalar: with the motor envelope in the dynamics (a clip, ``fmin``/``fmax``, that switches during the
+        push-off) the IDAS adjoint is off by 5 % in the mass_position direction at table 2.2 (−0.2929 against
+        −0.2801 by central differences of J at fixed z; −0.2614 at rtol 1e-9, so it does not converge with the
+        tolerance), while the forward sensitivities agree with the differences to 2e-4 (docs/co_design.md,
+        "The inner problem")."""
         import casadi as ca
 
         zs, pars, J, cs, _ = ocp.single_shooting_graph()
         G = cs.expression()
         lbg, ubg = np.asarray(cs.lb, float), np.asarray(cs.ub, float)
         par = np.asarray(ocp.par, float)
-        Jv, Gv, dJz, dGz = (v.full() for v in ca.Function("ocp_kkt", [zs, pars],
-                                                           [J, G, ca.jacobian(J, zs), ca.jacobian(G, zs)])(z, par))
+        z = np.asarray(z, float).ravel()
+        S = np.eye(par.size) if seeds is None else np.asarray(seeds, float).reshape(par.size, -1)
+        fwd = {"ad_weight": 0, "ad_weight_sp": 0}
+        JG = ca.vertcat(J, G)
+        Iz = ca.DM.eye(z.size)
+        kkt = ca.Function("ocp_kkt", [zs, pars], [J, G, ca.jtimes(JG, zs, Iz)], fwd)
+        Jv, Gv, dJGz = (v.full() for v in kkt(z, par))
+        dJz, dGz = dJGz[0], dJGz[1:]
         Gv = Gv.ravel()
         tol = act_tol * np.maximum(1.0, np.abs(np.where(np.isfinite(lbg), lbg, ubg)))
         act = np.nonzero((np.isfinite(lbg) & (Gv <= lbg + tol)) | (np.isfinite(ubg) & (Gv >= ubg - tol)))[0]
@@ -353,7 +368,8 @@ class OCPInner:
         mu = np.linalg.lstsq(A, dJz.ravel(), rcond=None)[0][:act.size] if A.shape[1] else np.zeros(0)
         lam = ca.MX.sym("mu", act.size)
         Lag = J - (ca.dot(lam, G[act.tolist()]) if act.size else 0)
-        dL = ca.Function("ocp_dL", [zs, pars, lam], [ca.jacobian(Lag, pars)])(z, par, mu).full()
+        V = ca.MX.sym("seeds", par.size, S.shape[1])
+        dL = ca.Function("ocp_dL", [zs, pars, lam, V], [ca.jtimes(Lag, pars, V)], fwd)(z, par, mu, S).full()
         return Jv, dL
 
     def __call__(self, evaluator: JumpEvaluator, d, env: MotorEnvelope, warm):
@@ -369,7 +385,6 @@ class OCPInner:
         if r.constraints.get("failed"):  # the OCP's optimum violates one of its groups
             return None, warm
         ocp = r.ocp
-        Jv, dJ = self.value_gradient_wrt_par(ocp, np.asarray(r.z, float))
         tau = float(ocp.hold_torque)
         e = evaluator.evaluate(d, tau, gradient=True)
         dq_c = evaluator.equilibrium_sensitivity(e.compressed, d, tau, True)[:, :n]
@@ -381,10 +396,11 @@ class OCPInner:
         Cq, Cp = (v.full() for v in ca.Function("dcom", [q, pp], [ca.jacobian(com, q), ca.jacobian(com, pp)])(
             e.relaxed.q, sp.to_p(d)))
         dpar = np.vstack([dq_c, np.zeros((m.nq, n)), Cq @ dq_r + Cp @ dp, dp])
+        Jv, dJ = self.value_gradient_wrt_par(ocp, np.asarray(r.z, float), dpar)  # n_d forward directions
         plain = e.rise_m
         e = copy.copy(e)
         e.jac = {k: v[:, :n] for k, v in e.jac.items()}  # τ is the OCP's hold torque: not a variable here
-        e.jac["rise_m"] = dJ @ dpar
+        e.jac["rise_m"] = dJ
         e.rise_m = float(Jv.ravel()[0])
         e.outputs = dict(e.outputs, rise_m=np.array([e.rise_m]))
         e.info = dict(e.info, inner=self.name, ocp_z=np.asarray(r.z, float).tolist(), ocp_converged=r.converged,
