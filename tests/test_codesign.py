@@ -153,31 +153,48 @@ def test_small_simultaneous_codesign_improves_the_jump_and_stays_feasible(model)
 
 @pytest.mark.slow
 def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space):
-    """The OCP (release phase, envelope on) as the inner problem at table 2.2: its value is the plain release's
-    (an independent implementation of the same push-off), and its envelope-theorem gradient (∂L/∂par of the
-    OCP's graph with the multipliers of its active rows, chained with this module's dpar/dd) matches central
-    differences of the re-optimised OCP value for δ (measured 0.52430 vs 0.52410).  NOT verified, and
-    documented as open in docs/co_design.md: κ_pair, −0.020193 against −0.019233 by FD, and mass_position,
-    −0.2945 against −0.2819 (both ~5 %).  The plain-release gradient of mass_position matches its FD to 3e-4,
-    so the gap is in the OCP chain."""
+    """The OCP (release phase, envelope on, 3 knots) as the inner problem at table 2.2, solved to convergence:
+    its envelope-theorem gradient (∂L/∂par of the OCP's graph by forward sensitivities along dpar/dd, chained
+    with this module's equilibrium sensitivities and p_expr) matches central differences of the re-optimised
+    OCP value J*(d ± h e_i) in every component (κ_pair, δ, mass_position).
+
+    Measured (docs/co_design.md, "The inner problem"): analytic (−0.020097, 0.524528, −0.280138) against
+    re-optimised differences (−0.020103, 0.524553, …), within 3.1e-4 relative.  The tolerance, 2e-3, is set by
+    the differences' own convergence: at fixed z the differences move by 2.4e-3 relative from h = 4e-3 to
+    1e-3 (mass_position: −0.27944 to −0.28012, a large second derivative), by 1e-4 for δ (h = 2e-3 to 5e-4)
+    and κ_pair (h = 0.35 to 0.1); the re-optimisation (SLSQP to tol 1e-10) adds its objective error / 2h.  The
+    former reverse-mode (IDAS adjoint) gradient was −0.2929 in mass_position, 4.6 % off: this test fails on
+    it.  The value: the OCP's plain release (z = 0) is the evaluator's release to 1e-5, and the optimum (a
+    brief brake in the first 8 ms) is at least as high."""
+    import casadi as ca
+
     from el_tensegrity.codesign import MotorEnvelope
     from el_tensegrity.codesign.solve import OCPInner
     from el_tensegrity.ocp import best_jump
 
     names = ("kappa_pair", "prestrain", "mass_position")
-    ev = JumpEvaluator(DesignSpace(space.model, names))
+    ev = JumpEvaluator(DesignSpace(space.model, names), robust_checks=False)
     d = ev.space.x0
-    e, z = OCPInner()(ev, d, MotorEnvelope(), None)
-    assert e.rise_m == pytest.approx(ev.evaluate(d, 50.0, gradient=False).rise_m, rel=2e-3)  # ≈ plain release
-    for i, h in ((1, 2e-3),):
+    kw = dict(phase="release", knots=3, max_iter=30, tol=1e-10)
+    inner = OCPInner(**kw)
+    e, z = inner(ev, d, MotorEnvelope(), None)
+    assert inner.last.solver["success"], inner.last.solver["status"]
+    ocp = inner.last.ocp
+    zs, pars, J, _, _ = ocp.single_shooting_graph()
+    J0 = float(ca.Function("J", [zs, pars], [J])(np.zeros(z.size), ocp.par))
+    plain = e.info["plain_release_rise_m"]
+    assert J0 == pytest.approx(plain, rel=1e-5)  # the same push-off, two implementations
+    assert e.rise_m >= J0 - 1e-9
+    for i, h in ((0, 0.35), (1, 2e-3), (2, 2e-3)):
         vals = []
         for sgn in (1, -1):
             dd = d.copy()
             dd[i] += sgn * h
-            vals.append(best_jump(space.model, ev.space.to_params(dd), z0=z, phase="release", knots=3, max_iter=10,
-                                  verify=False, progress=False).objective)
+            r = best_jump(space.model, ev.space.to_params(dd), z0=z, verify=False, progress=False, **kw)
+            assert not r.constraints.get("failed"), (names[i], sgn, r.constraints)
+            vals.append(r.objective)
         fd = (vals[0] - vals[1]) / (2 * h)
-        assert e.rise_grad[i] == pytest.approx(fd, rel=1e-2), names[i]
+        assert e.rise_grad[i] == pytest.approx(fd, rel=2e-3), names[i]
 
 
 # ------------------------------------------------------------------------------------------------ robustness
