@@ -159,13 +159,13 @@ def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space
     OCP value J*(d ± h e_i) in every component (κ_pair, δ, mass_position).
 
     Measured (docs/co_design.md, "The inner problem"): analytic (−0.020097, 0.524528, −0.280138) against
-    re-optimised differences (−0.020103, 0.524553, …), within 3.1e-4 relative.  The tolerance, 2e-3, is set by
-    the differences' own convergence: at fixed z the differences move by 2.4e-3 relative from h = 4e-3 to
-    1e-3 (mass_position: −0.27944 to −0.28012, a large second derivative), by 1e-4 for δ (h = 2e-3 to 5e-4)
-    and κ_pair (h = 0.35 to 0.1); the re-optimisation (SLSQP to tol 1e-10) adds its objective error / 2h.  The
-    former reverse-mode (IDAS adjoint) gradient was −0.2929 in mass_position, 4.6 % off: this test fails on
-    it.  The value: the OCP's plain release (z = 0) is the evaluator's release to 1e-5, and the optimum (a
-    brief brake in the first 8 ms) is at least as high."""
+    re-optimised differences (−0.020103, 0.524553, −0.280378), within 8.5e-4 relative.  The tolerance, 2e-3,
+    is set by the differences' own convergence: at fixed z, mass_position's move from −0.27944 (h = 4e-3) to
+    −0.28012 (h = 1e-3), a large second derivative whose h² fit leaves ≈ 6e-4 relative at this h = 2e-3;
+    δ's move by 1e-4 (h = 2e-3 to 5e-4), κ_pair's by 3e-4 (h = 0.35 to 0.1); the re-optimisation (SLSQP to
+    tol 1e-10) adds its objective error / 2h.  The former reverse-mode (IDAS adjoint) gradient was −0.2929 in
+    mass_position, 4.6 % off: this test fails on it.  The value: the OCP's plain release (z = 0) is the
+    evaluator's release to 1e-5, and the optimum (a brief brake in the first 8 ms) is at least as high."""
     import casadi as ca
 
     from el_tensegrity.codesign import MotorEnvelope
