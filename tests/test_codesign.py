@@ -151,6 +151,38 @@ def test_small_simultaneous_codesign_improves_the_jump_and_stays_feasible(model)
     assert gates_ok(r.evaluation)
 
 
+def test_ocp_inner_gradient_is_forward_through_the_envelope_clip(space):
+    """:meth:`OCPInner.value_gradient_wrt_par` along a seed (here dp/d(mass_position): the six attached_offset
+    entries) at a profile that the motor envelope clips during the first knot interval (z = (0.8, 0, 0) on
+    table 2.2: a 40 N·m brake at the release, clipped to P_max/|α̇| as the joints open) against central
+    differences of J at fixed z.  Measured: −0.26531 against −0.26504 (h = 1e-3), 1e-3 apart; along the
+    same seed the forward sensitivities stay within 1e-3 of the differences for z₁ from 0.5 to 0.95.  The
+    reverse mode CasADi picks for ``jacobian`` of the scalar (the IDAS adjoint) is erratic across the clip:
+    −0.32093 here (21 % off; −0.27948, 5.4 % off, as ``jacobian(Lagrangian, par) @ seed`` in this function),
+    −0.3056 at z₁ = 0.5, −0.2612 at 0.87, −0.2747 at 0.95 (and at z₁ = 0.8708 it does not converge with the
+    tolerance: −0.27827, −0.26924, −0.26139 at rtol 1e-5, 1e-7, 1e-9 against −0.26543 by differences), so a
+    1 % tolerance — 10× the differences' own error at this h — fails on it (checked)."""
+    import casadi as ca
+
+    from el_tensegrity.codesign.solve import OCPInner
+    from el_tensegrity.ocp.problem import JumpOCP
+
+    sp = DesignSpace(space.model, ("mass_position",))
+    ocp = JumpOCP(space.model, sp.to_params(sp.x0), phase="release", knots=3)
+    dsym = ca.SX.sym("d", 1)
+    dp = ca.Function("dp", [dsym], [ca.jacobian(sp.p_expr(dsym), dsym)])(sp.x0).full().ravel()
+    seed = np.r_[np.zeros(ocp.nx + 3), dp]
+    z = np.array([0.8, 0.0, 0.0])
+    Jv, g = OCPInner.value_gradient_wrt_par(ocp, z, seed[:, None])
+    zs, pars, J, _, _ = ocp.single_shooting_graph()
+    f = ca.Function("J", [zs, pars], [J])
+    h = 1e-3
+    fd = (float(f(z, ocp.par + h * seed)) - float(f(z, ocp.par - h * seed))) / (2 * h)
+    assert float(Jv.ravel()[0]) == pytest.approx(float(f(z, ocp.par)), rel=1e-12)
+    assert abs(fd) > 0.2  # the direction moves the jump
+    assert float(g[0, 0]) == pytest.approx(fd, rel=1e-2)
+
+
 @pytest.mark.slow
 def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space):
     """The OCP (release phase, envelope on, 3 knots) as the inner problem at table 2.2, solved to convergence:
