@@ -151,33 +151,82 @@ def test_small_simultaneous_codesign_improves_the_jump_and_stays_feasible(model)
     assert gates_ok(r.evaluation)
 
 
+def test_ocp_inner_gradient_is_forward_through_the_envelope_clip(space):
+    """:meth:`OCPInner.value_gradient_wrt_par` along a seed (here dp/d(mass_position): the six attached_offset
+    entries) at a profile that the motor envelope clips during the first knot interval (z = (0.8, 0, 0) on
+    table 2.2: a 40 N·m brake at the release, clipped to P_max/|α̇| as the joints open) against central
+    differences of J at fixed z.  Measured: −0.26531 against −0.26504 (h = 1e-3), 1e-3 apart; along the
+    same seed the forward sensitivities stay within 1e-3 of the differences for z₁ from 0.5 to 0.95.  The
+    reverse mode CasADi picks for ``jacobian`` of the scalar (the IDAS adjoint) is erratic across the clip:
+    −0.32093 here (21 % off; −0.27948, 5.4 % off, as ``jacobian(Lagrangian, par) @ seed`` in this function),
+    −0.3056 at z₁ = 0.5, −0.2612 at 0.87, −0.2747 at 0.95 (and at z₁ = 0.8708 it does not converge with the
+    tolerance: −0.27827, −0.26924, −0.26139 at rtol 1e-5, 1e-7, 1e-9 against −0.26543 by differences), so a
+    1 % tolerance — 10× the differences' own error at this h — fails on it (checked)."""
+    import casadi as ca
+
+    from el_tensegrity.codesign.solve import OCPInner
+    from el_tensegrity.ocp.problem import JumpOCP
+
+    sp = DesignSpace(space.model, ("mass_position",))
+    ocp = JumpOCP(space.model, sp.to_params(sp.x0), phase="release", knots=3)
+    dsym = ca.SX.sym("d", 1)
+    dp = ca.Function("dp", [dsym], [ca.jacobian(sp.p_expr(dsym), dsym)])(sp.x0).full().ravel()
+    seed = np.r_[np.zeros(ocp.nx + 3), dp]
+    z = np.array([0.8, 0.0, 0.0])
+    Jv, g = OCPInner.value_gradient_wrt_par(ocp, z, seed[:, None])
+    zs, pars, J, _, _ = ocp.single_shooting_graph()
+    f = ca.Function("J", [zs, pars], [J])
+    h = 1e-3
+    fd = (float(f(z, ocp.par + h * seed)) - float(f(z, ocp.par - h * seed))) / (2 * h)
+    assert float(Jv.ravel()[0]) == pytest.approx(float(f(z, ocp.par)), rel=1e-12)
+    assert abs(fd) > 0.2  # the direction moves the jump
+    assert float(g[0, 0]) == pytest.approx(fd, rel=1e-2)
+
+
 @pytest.mark.slow
 def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space):
-    """The OCP (release phase, envelope on) as the inner problem at table 2.2: its value is the plain release's
-    (an independent implementation of the same push-off), and its envelope-theorem gradient (∂L/∂par of the
-    OCP's graph with the multipliers of its active rows, chained with this module's dpar/dd) matches central
-    differences of the re-optimised OCP value for δ (measured 0.52430 vs 0.52410).  NOT verified, and
-    documented as open in docs/co_design.md: κ_pair, −0.020193 against −0.019233 by FD, and mass_position,
-    −0.2945 against −0.2819 (both ~5 %).  The plain-release gradient of mass_position matches its FD to 3e-4,
-    so the gap is in the OCP chain."""
+    """The OCP (release phase, envelope on, 3 knots) as the inner problem at table 2.2, solved to convergence:
+    its envelope-theorem gradient (∂L/∂par of the OCP's graph by forward sensitivities along dpar/dd, chained
+    with this module's equilibrium sensitivities and p_expr) matches central differences of the re-optimised
+    OCP value J*(d ± h e_i) in every component (κ_pair, δ, mass_position).
+
+    Measured (docs/co_design.md, "The inner problem"): analytic (−0.020097, 0.524528, −0.280138) against
+    re-optimised differences (−0.020103, 0.524553, −0.280378), within 8.5e-4 relative.  The tolerance, 2e-3,
+    is set by the differences' own convergence: at fixed z, mass_position's move from −0.27944 (h = 4e-3) to
+    −0.28012 (h = 1e-3), a large second derivative whose h² fit leaves ≈ 6e-4 relative at this h = 2e-3;
+    δ's move by 1e-4 (h = 2e-3 to 5e-4), κ_pair's by 3e-4 (h = 0.35 to 0.1); the re-optimisation (SLSQP to
+    tol 1e-10) adds its objective error / 2h.  The former reverse-mode (IDAS adjoint) gradient was −0.2929 in
+    mass_position, 4.6 % off: this test fails on it.  The value: the OCP's plain release (z = 0) is the
+    evaluator's release to 1e-5, and the optimum (a brief brake in the first 8 ms) is at least as high."""
+    import casadi as ca
+
     from el_tensegrity.codesign import MotorEnvelope
     from el_tensegrity.codesign.solve import OCPInner
     from el_tensegrity.ocp import best_jump
 
     names = ("kappa_pair", "prestrain", "mass_position")
-    ev = JumpEvaluator(DesignSpace(space.model, names))
+    ev = JumpEvaluator(DesignSpace(space.model, names), robust_checks=False)
     d = ev.space.x0
-    e, z = OCPInner()(ev, d, MotorEnvelope(), None)
-    assert e.rise_m == pytest.approx(ev.evaluate(d, 50.0, gradient=False).rise_m, rel=2e-3)  # ≈ plain release
-    for i, h in ((1, 2e-3),):
+    kw = dict(phase="release", knots=3, max_iter=30, tol=1e-10)
+    inner = OCPInner(**kw)
+    e, z = inner(ev, d, MotorEnvelope(), None)
+    assert inner.last.solver["success"], inner.last.solver["status"]
+    ocp = inner.last.ocp
+    zs, pars, J, _, _ = ocp.single_shooting_graph()
+    J0 = float(ca.Function("J", [zs, pars], [J])(np.zeros(z.size), ocp.par))
+    plain = e.info["plain_release_rise_m"]
+    assert J0 == pytest.approx(plain, rel=1e-5)  # the same push-off, two implementations
+    assert e.rise_m >= J0 - 1e-9
+    for i, h in ((0, 0.35), (1, 2e-3), (2, 2e-3)):
         vals = []
         for sgn in (1, -1):
             dd = d.copy()
             dd[i] += sgn * h
-            vals.append(best_jump(space.model, ev.space.to_params(dd), z0=z, phase="release", knots=3, max_iter=10,
-                                  verify=False, progress=False).objective)
+            r = best_jump(space.model, ev.space.to_params(dd), z0=z, verify=False, progress=False, **kw)
+            assert not r.constraints.get("failed"), (names[i], sgn, r.constraints)
+            vals.append(r.objective)
         fd = (vals[0] - vals[1]) / (2 * h)
-        assert e.rise_grad[i] == pytest.approx(fd, rel=1e-2), names[i]
+        assert e.rise_grad[i] == pytest.approx(fd, rel=2e-3), names[i]
 
 
 # ------------------------------------------------------------------------------------------------ robustness
