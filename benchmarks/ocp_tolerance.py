@@ -108,8 +108,9 @@ def release(model, params):
         _, m, _ = resimulate(ocp, r.z, rtol=1e-9)
         s = r.solver
         _emit({"name": f"ocp_solve_s[release,cold,{tol}]", "wall_s": s["wall_time_s"], "cpu_s_whole_call": cpu,
-               "iterations": s["iterations"], "status": s["status"], "n_jac": s.get("n_jac"), "n_fg": s.get("n_fg"),
-               "objective_m": r.objective, "resimulated_m": m["apex_rise_m"],
+               "solver_cpu_s": s["evaluations"]["cpu_time_s"], "iterations": s["iterations"], "status": s["status"],
+               "n_jac": s["evaluations"]["n_jac"], "n_fg": s["evaluations"]["n_fg"],
+               "jac_each_s": s["evaluations"]["jac_each_s"], "objective_m": r.objective, "resimulated_m": m["apex_rise_m"],
                "apex_error_rel": m["apex_rise_m"] / r.objective - 1, "z": list(map(float, r.z))})
         vals = {k: v.copy() for k, v in model.layout.unpack(ocp.p).items()}
         vals["joint_stiffness"] = vals["joint_stiffness"] * 1.02
@@ -119,7 +120,8 @@ def release(model, params):
         cpu = time.process_time() - c
         _, m, _ = resimulate(ocp, sol.x, rtol=1e-9)
         _emit({"name": f"ocp_solve_s[release,warm,{tol}]", "wall_s": sol.wall_time_s, "cpu_s": cpu,
-               "iterations": sol.iterations, "status": sol.status, "n_jac": sol.stats.get("n_jac"),
+               "solver_cpu_s": sol.stats["cpu_time_s"], "iterations": sol.iterations, "status": sol.status,
+               "n_jac": sol.stats.get("n_jac"),
                "n_fg": sol.stats.get("n_fg"), "objective_m": -sol.f, "resimulated_m": m["apex_rise_m"],
                "apex_error_rel": m["apex_rise_m"] / -sol.f - 1})
 
@@ -136,8 +138,9 @@ def whole(model, params, max_iter: int):
         v, s = r.verified, r.solver
         _emit({"name": f"ocp_solve_s[whole,cold,{tol}]", "solver_wall_s": s["wall_time_s"],
                "call_wall_s": r.wall_time_s, "cpu_s_whole_call": cpu,
-               "iterations": s["iterations"], "status": s["status"], "n_jac": s.get("n_jac"), "n_fg": s.get("n_fg"),
-               "baseline_m": r.baseline["objective"], "objective_m": r.objective,
+               "solver_cpu_s": s["evaluations"]["cpu_time_s"], "iterations": s["iterations"], "status": s["status"],
+               "n_jac": s["evaluations"]["n_jac"], "n_fg": s["evaluations"]["n_fg"],
+               "jac_each_s": s["evaluations"]["jac_each_s"], "baseline_m": r.baseline["objective"], "objective_m": r.objective,
                "resimulated_m": v["apex_rise_m"], "apex_error_rel": v["apex_error_rel"],
                "contact_stiffness_change_rel": [row["change_rel"] for row in v["contact_stiffness"]],
                "envelope_excess": {k: v["samples"][k] for k in ("speed_line_Nm", "power_W", "torque_bounds_Nm")},

@@ -209,8 +209,9 @@ def test_gradient_matches_central_differences(release_ocp):
     d /= np.linalg.norm(d)
     h = 1e-3
     fd = (f(z + h * d) - f(z - h * d)) / (2 * h)
-    # the OCP integrates at rtol 1e-5: sensitivities and differences agree to ~1 % there
-    # (the slow test repeats this at rtol 1e-8, where they agree far more closely)
+    # the OCP integrates at rtol 1e-4 (DEFAULT_OCP_OPTIONS): sensitivities and differences agree to 1.2 % there
+    # (0.26 % at the former rtol 1e-5; the difference is the noisier one: the analytic directional derivative is
+    # within 1e-4 of the rtol-1e-8 one); the slow test repeats this at rtol 1e-8, where they agree far more closely
     assert abs(fd) > 0.5 * np.linalg.norm(g)  # a direction the objective changes along
     assert abs(g @ d - fd) <= 0.02 * abs(fd)
 

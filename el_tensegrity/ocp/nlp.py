@@ -251,7 +251,7 @@ def solve_nlp(nlp: NLP, par, x0, *, solver: str = "ipopt", hessian: str = "limit
         raise ValueError(f"x0 has {x0.size} entries, the NLP has {nlp.nx} variables")
     ev = CachedEvaluator(nlp, par)
     history: list = []
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     desc = label or nlp.name
     with progress_bar(max_iter, f"{desc} ({solver})", enabled=progress, unit="iter") as bar:
         if solver == "ipopt":
@@ -261,6 +261,8 @@ def solve_nlp(nlp: NLP, par, x0, *, solver: str = "ipopt", hessian: str = "limit
     sol.wall_time_s = time.perf_counter() - t0
     sol.history = history
     sol.stats.update(ev.stats())
+    # this process's CPU time of the solve: on a shared machine the wall time is mostly the wait for a core
+    sol.stats["cpu_time_s"] = time.process_time() - c0
     g = sol.g if sol.g is not None and sol.g.size == nlp.ng else ev.fg(sol.x)[1:]
     sol.g = g
     sol.constraints = nlp.report(g, constraint_tol)

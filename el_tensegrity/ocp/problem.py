@@ -54,11 +54,14 @@ __all__ = ["JumpOCP", "OBJECTIVES", "APEX_MODES", "DEFAULT_OCP_OPTIONS", "StageO
 OBJECTIVES = ("height", "distance", "mix")
 APEX_MODES = ("ballistic", "integrate")
 
-#: IDAS options of the OCP's integrators: rtol 1e-5 with atol 1e-7 on every state.  At these tolerances
-#: the apex agrees with an rtol-1e-9 re-simulation to ~1e-5 relative and the sensitivities to ~1e-5
-#: (docs/ocp.md, "Accuracy"); per-component atol (``abstolv``) is not used because CasADi's IDAS then fails
-#: ``IDACalcIC`` for the forward-sensitivity system ("IDA_ILL_INPUT").
-DEFAULT_OCP_OPTIONS = IntegratorOptions(rtol=1e-5, atol=1e-7)
+#: IDAS options of the OCP's integrators: rtol 1e-4 with atol 1e-6 on every state (rtol 1e-5 / atol 1e-7 before).
+#: Measured side by side (docs/ocp.md, "Benchmarks"; ``benchmarks/ocp_tolerance.py``): the Jacobian costs
+#: ≈ 1.2× less CPU time, the optima re-simulate at rtol 1e-9 within ~1e-5 relative, the gradient agrees with
+#: central differences within the tests' 2 % (1.2 %, against 0.26 % at 1e-5).  The velocities keep the scalar
+#: atol: the simulator's per-component one (1e-5 m/s) makes the objective too noisy for the optimiser (the
+#: central difference of the test is off by 32 %).  Multiple shooting tightens its stage integrators itself
+#: (:data:`~el_tensegrity.ocp.transcription.MS_TOLERANCES`).
+DEFAULT_OCP_OPTIONS = IntegratorOptions(rtol=1e-4, atol=1e-6)
 
 
 @dataclass

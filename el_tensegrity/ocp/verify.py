@@ -1,6 +1,6 @@
 r"""Verification of an optimised profile by re-simulation with the full simulator.
 
-An optimum found through the OCP's integrators (rtol 1e-5, path constraints at a few samples per knot
+An optimum found through the OCP's integrators (rtol 1e-4, path constraints at a few samples per knot
 interval) is only trusted once :func:`el_tensegrity.sim.simulate` — a different code path: adaptive chunks,
 dense output, event location — reproduces it at a tight tolerance (default rtol 1e-9):
 
