@@ -54,13 +54,13 @@ __all__ = ["JumpOCP", "OBJECTIVES", "APEX_MODES", "DEFAULT_OCP_OPTIONS", "StageO
 OBJECTIVES = ("height", "distance", "mix")
 APEX_MODES = ("ballistic", "integrate")
 
-#: IDAS options of the OCP's integrators: rtol 1e-4 with atol 1e-6 on every state (rtol 1e-5 / atol 1e-7 before).
-#: Measured side by side (docs/ocp.md, "Benchmarks"; ``benchmarks/ocp_tolerance.py``): the Jacobian costs
-#: ≈ 1.2× less CPU time, the optima re-simulate at rtol 1e-9 within ~1e-5 relative, the gradient agrees with
-#: central differences within the tests' 2 % (1.2 %, against 0.26 % at 1e-5).  The velocities keep the scalar
-#: atol: the simulator's per-component one (1e-5 m/s) makes the objective too noisy for the optimiser (the
-#: central difference of the test is off by 32 %).  Multiple shooting tightens its stage integrators itself
-#: (:data:`~el_tensegrity.ocp.transcription.MS_TOLERANCES`).
+#: IDAS options of the OCP's integrators: rtol 1e-4 with atol 1e-6 on every state (rtol 1e-5 / atol 1e-7
+#: before).  Measured side by side (docs/ocp.md, "Benchmarks"; ``benchmarks/ocp_tolerance.py``): the Jacobian
+#: costs ≈ 1.2× less CPU time (1.06–1.6× over five runs), the optima re-simulate at rtol 1e-9 within 5e-5, the
+#: gradient agrees with central differences within the tests' 2 % (1.2 %, against 0.26 % at 1e-5).  The
+#: velocities keep the scalar atol: the simulator's per-component one (1e-5 m/s) makes the objective too noisy
+#: for the optimiser (the central difference of the test is off by 32 %).  Multiple shooting tightens its
+#: stage integrators itself (:data:`~el_tensegrity.ocp.transcription.MS_TOLERANCES`).
 DEFAULT_OCP_OPTIONS = IntegratorOptions(rtol=1e-4, atol=1e-6)
 
 
