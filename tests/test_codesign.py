@@ -203,11 +203,15 @@ def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space
     from el_tensegrity.codesign import MotorEnvelope
     from el_tensegrity.codesign.solve import OCPInner
     from el_tensegrity.ocp import best_jump
+    from el_tensegrity.sim import IntegratorOptions
 
     names = ("kappa_pair", "prestrain", "mass_position")
     ev = JumpEvaluator(DesignSpace(space.model, names), robust_checks=False)
     d = ev.space.x0
-    kw = dict(phase="release", knots=3, max_iter=30, tol=1e-10)
+    # differences of an OCP re-optimised to tol 1e-10 need its integration tighter than the OCP's default
+    # rtol 1e-4 (there SLSQP's last steps drown in the objective's integration noise: it "ended at 0.246225
+    # below iterate 13"); rtol 1e-5 is the accuracy the figures above were measured at
+    kw = dict(phase="release", knots=3, max_iter=30, tol=1e-10, options=IntegratorOptions(rtol=1e-5, atol=1e-7))
     inner = OCPInner(**kw)
     e, z = inner(ev, d, MotorEnvelope(), None)
     assert inner.last.solver["success"], inner.last.solver["status"]
