@@ -337,13 +337,37 @@ def test_multistart_through_an_executor(model, params, release_ocp):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
+    # seed 1: both random starts integrate (serially 3.5-4.2 s each, measured) and one of them ends above the
+    # plain release's start (0.2927 against 0.2838 m after 4 iterations), so the best-of selection is tested;
+    # seed 3 has a start whose extreme profile grinds IDAS for ~300 s before failing (that path: the test below)
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
-        r = best_jump(model, params, ocp=release_ocp, starts=3, seed=3, executor=ex, max_iter=4, verify=False,
+        r = best_jump(model, params, ocp=release_ocp, starts=3, seed=1, executor=ex, max_iter=4, verify=False,
                       progress=False)
-    # every start is reported; a random start whose integration fails (an extreme profile) says why
-    assert len(r.starts) == 3 and all(math.isfinite(s["objective"]) or s["error"] for s in r.starts)
-    assert math.isfinite(r.starts[0]["objective"]) and r.starts[0]["feasible"]
-    assert r.objective == max(s["objective"] for s in r.starts if s.get("feasible"))
+    serial = best_jump(model, params, ocp=release_ocp, starts=3, seed=1, max_iter=4, verify=False, progress=False)
+    assert len(r.starts) == 3 and all(s["feasible"] and math.isfinite(s["objective"]) for s in r.starts)
+    # the pool's workers rebuild the problem from its spec: the same solves as in this process
+    for a, b in zip(r.starts, serial.starts):
+        assert a["objective"] == pytest.approx(b["objective"], rel=1e-9)
+    assert r.objective == max(s["objective"] for s in r.starts)
+
+
+def test_multistart_records_a_failed_start_and_keeps_the_others(model, params, release_ocp, monkeypatch):
+    """A start whose solve raises (an IDAS failure on an extreme random profile) is recorded with its reason;
+    the best of the others is the result (serial path, the solver of start 2 made to fail)."""
+    import el_tensegrity.ocp.jump as jump
+
+    real = jump.solve_nlp
+
+    def failing(nlp, par, x0, *, label=None, **kw):
+        if (label or "").startswith("start 2"):
+            raise RuntimeError("Error in Function::call for 'jump_ss_release_jac': IDAS failed (stubbed)")
+        return real(nlp, par, x0, label=label, **kw)
+
+    monkeypatch.setattr(jump, "solve_nlp", failing)
+    r = best_jump(model, params, ocp=release_ocp, starts=2, seed=1, max_iter=1, verify=False, progress=False)
+    assert len(r.starts) == 2 and r.starts[1]["objective"] == -math.inf and not r.starts[1]["feasible"]
+    assert "IDAS failed (stubbed)" in r.starts[1]["error"]
+    assert r.starts[0]["feasible"] and r.objective == r.starts[0]["objective"]
 
 
 def test_multistart_refuses_a_thread_pool(model, params, release_ocp):
