@@ -100,7 +100,7 @@ def evaluate_mapped(fn: ca.Function, args, n: int) -> list[np.ndarray]:
     writes numpy memory directly, column-major (rows × n) being row-major (n × rows)).  Converting a
     108 × 2 501 array to a ``DM`` and back costs ≈ 0.1 s on this machine, more than evaluating the
     energies; a Function with a sparse input or output takes that conversion path.  More than
-    :data:`MAP_BLOCK` samples go through one map of that size, block by block (the last block padded with
+    ``MAP_BLOCK`` samples go through one map of that size, block by block (the last block padded with
     copies of the last sample): every sample is evaluated by the same code on the same inputs, so the
     result is the same as one map over all ``n``, bit for bit."""
     args = [np.asarray(a, float) for a in args]

@@ -22,7 +22,7 @@ crossings of the guard Functions of :mod:`~el_tensegrity.sim.events` (table ther
 the dense output, located in the bracketing output interval (``event_location``; default ``"auto"``): the
 apex on the cubic Hermite interpolant of the two outputs; take-off and touch-down on the C backend at the
 zero crossing of the lowest node height that IDAS's own rootfinding found while integrating the chunk (on
-its interpolating polynomial, the one the outputs come from; :class:`_RootLocator`), on CasADi's IDAS (or
+its interpolating polynomial, the one the outputs come from; ``_RootLocator``), on CasADi's IDAS (or
 where IDAS saw no crossing) by re-integrating the interval from its left state on a 64-point sub-grid,
 then interpolated linearly (crossing time) and by a cubic Hermite (COM height):
 
