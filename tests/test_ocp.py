@@ -243,6 +243,48 @@ def test_multiple_shooting_jacobian_matches_central_differences(model, params):
         np.testing.assert_allclose(an[:-1], fd[:-1], rtol=0, atol=1e-4 * np.abs(fd).max())
 
 
+def test_multiple_shooting_iterates_are_projected_onto_their_profiles(model, params, release_ocp, monkeypatch):
+    """An iterate of multiple shooting whose stage states miss continuity (here by 1e-3 scaled, as integration
+    noise does at 1e-5) is projected onto its profile: the stage starts re-integrated in one piece, continuity
+    zero, objective that of the profile; best_jump keeps that projection when it is the best feasible point."""
+    import el_tensegrity.ocp.jump as jump
+    from el_tensegrity.ocp.nlp import NLPSolution
+
+    tr = multiple_shooting(release_ocp)
+    fg = lambda v: tr.nlp.fg(v, release_ocp.par).full().ravel()  # noqa: E731
+    cont = slice(1, 1 + release_ocp.nx * tr.n_stage_states)
+    # single shooting's local optimum of this problem (docs/ocp.md), better than the plain release
+    z = np.array([0.856, -0.176, -0.098])
+    x = tr.initial_guess(z)
+    x_noisy = x.copy()
+    x_noisy[3:] += 1e-3 * np.random.default_rng(0).standard_normal(x.size - 3)
+    v_noisy = fg(x_noisy)
+    assert "continuity" in tr.nlp.report(v_noisy[1:])["failed"]
+    (f, xp, label), = jump.projected_candidates(tr, [(x_noisy, "iterate 3"), (x, "iterate 4")])  # one profile
+    assert label == "iterate 3, projected"
+    np.testing.assert_array_equal(xp[:3], z)
+    vp = fg(xp)
+    assert np.abs(vp[cont]).max() < 1e-12 and not tr.nlp.report(vp[1:])["failed"]
+    assert f == -vp[0] == -fg(x)[0]
+    # the same profile in one piece by single shooting jumps as high (its own, looser integration tolerance)
+    assert -float(single_shooting(release_ocp).nlp.fg(z, release_ocp.par).full()[0, 0]) == pytest.approx(f, rel=1e-3)
+
+    def solver_ending_off_continuity(nlp, par, x0, **kw):
+        return NLPSolution(x_noisy, float(v_noisy[0]), v_noisy[1:], True, "Solve_Succeeded (stubbed)", 1, 0.0,
+                           "ipopt", history=[{"f": float(v_noisy[0]), "constraint_violation": 1e-3, "x": x_noisy}],
+                           constraints=tr.nlp.report(v_noisy[1:]))
+
+    monkeypatch.setattr(jump, "solve_nlp", solver_ending_off_continuity)
+    monkeypatch.setattr(jump, "transcribe", lambda ocp, *a, **k: tr)
+    r = best_jump(model, params, ocp=release_ocp, transcription="multiple", max_iter=1, verify=False,
+                  progress=False)
+    run = r.starts[0]
+    assert run["feasible"] and run["projected"] and run["success"], run["status"]
+    assert "the end point, projected" in run["status"] and "continuity" in run["status"]
+    assert r.objective == pytest.approx(f) and r.objective > r.baseline["objective"] + 0.03
+    np.testing.assert_array_equal(r.z, z)
+
+
 def test_small_problem_beats_its_baseline_and_is_reproduced(model, params, release_ocp):
     r = best_jump(model, params, ocp=release_ocp, max_iter=2, stiffness_factors=(), progress=False)
     base = r.baseline["objective"]
@@ -317,9 +359,10 @@ def test_whole_jump_winding_envelope_verified(model, params):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="multiple shooting now leaves its start (rtol 1e-7 stage integrators) but "
-                   "after 15 SLSQP iterations its continuity rows are at 2e-5, above the report's 1e-5, so the start "
-                   "is kept; its IPOPT iterates reach 0.2999 against 0.2895 (profiles re-simulated): docs/ocp.md")
+@pytest.mark.xfail(strict=True, reason="multiple shooting leaves its start (rtol 1e-7 stage integrators, iterates "
+                   "projected onto their profiles) but does not converge in 15 iterations: IPOPT's best projected "
+                   "iterate 0.2829 m, 2.3 % below single shooting's 0.2895 m, in another basin (single shooting "
+                   "from there climbs to >= 0.3068 m): docs/ocp.md")
 def test_multiple_shooting_reaches_the_single_shooting_optimum(model, params, release_ocp):
     ss = best_jump(model, params, ocp=release_ocp, max_iter=15, verify=False, progress=False)
     ms = best_jump(model, params, ocp=release_ocp, transcription="multiple", max_iter=15, verify=False,

@@ -33,7 +33,7 @@ from .problem import JumpOCP
 from .transcription import TRANSCRIPTIONS, multiple_shooting, single_shooting
 from .verify import verify as verify_profile
 
-__all__ = ["best_jump", "BestJump", "ProblemSpec", "predicted_metrics", "APEX_AGREEMENT"]
+__all__ = ["best_jump", "BestJump", "ProblemSpec", "predicted_metrics", "projected_candidates", "APEX_AGREEMENT"]
 
 #: Relative agreement of the re-simulated apex with the optimiser's prediction that counts as verified.
 APEX_AGREEMENT = 0.005
@@ -81,7 +81,7 @@ def _run_start(tr, z0, solve_kw, label):
     out = {"z0": z0, "z": tr.z_of(sol.x), "x": sol.x, "objective": -sol.f, "success": sol.success,
            "status": sol.status, "iterations": sol.iterations, "wall_time_s": sol.wall_time_s,
            "feasible": not sol.constraints["failed"], "constraints": sol.constraints, "stats": sol.stats,
-           "history": sol.history}
+           "history": sol.history, "projected": False}
     # a solver may end below an iterate it passed or below its own feasible start (a quasi-Newton step into a
     # worse basin, a line search that traded objective for constraint margin): the best feasible point seen
     # — start, iterates, end — is the result, and the status says so
@@ -89,17 +89,53 @@ def _run_start(tr, z0, solve_kw, label):
     cands = [(float(-fg0[0]), x0, "the start")] if not tr.nlp.report(fg0[1:])["failed"] else []
     cands += [(-h["f"], h["x"], f"iterate {k}") for k, h in enumerate(sol.history)
               if "x" in h and h.get("constraint_violation", np.inf) <= 1e-5]
+    if tr.kind == "multiple":
+        # the end point first: of equal profiles, the solver's own end point gives the label
+        cands += projected_candidates(tr, [(sol.x, "the end point")]
+                                      + [(h["x"], f"iterate {k}") for k, h in enumerate(sol.history) if "x" in h])
     best = max(cands, key=lambda c: c[0], default=None)
     if best is not None and (best[0] > out["objective"] + 1e-12 or not out["feasible"]):
         fgb = tr.nlp.fg(best[1], tr.ocp.par).full().ravel()
+        # a projection of the solver's own end point keeps its success flag (it only closes the continuity gap)
+        success = bool(sol.success) and best[2] == "the end point, projected"
         out.update({"z": tr.z_of(best[1]), "x": best[1], "objective": float(-fgb[0]), "feasible": True,
-                    "success": False, "constraints": tr.nlp.report(fgb[1:]),
+                    "success": success, "constraints": tr.nlp.report(fgb[1:]),
+                    "projected": best[2].endswith(", projected"),
                     "status": f"{sol.status}; " + (f"ended at {out['objective']:.6g} below {best[2]}"
                                                    if out["feasible"] else
                                                    f"ended infeasible ({out['objective']:.6g}, groups "
                                                    f"{out['constraints']['failed']})")
                               + f"; the best feasible point, {best[2]} ({best[0]:.6g}), is kept"})
     out["history"] = [{k: v for k, v in h.items() if k != "x"} for h in sol.history]
+    return out
+
+
+def projected_candidates(tr, points) -> list:
+    """Multiple shooting's iterates made continuous: for each ``(x, label)``, the profile ``z`` of ``x`` with its
+    stage start states re-integrated in one piece through the same stage integrators
+    (:meth:`~el_tensegrity.ocp.transcription.Transcription.initial_guess`: the continuity rows are zero by
+    construction, ≈ 1e-16), evaluated by the transcription's own ``fg``; returns
+    ``(objective, x_projected, label + ", projected")`` for those whose every constraint group then holds.
+
+    Why: an iterate's stage end states carry integration noise that the continuity rows see at the 1e-5 level
+    (docs/ocp.md, "Multiple shooting"), so an iterate can be a good profile and still fail the continuity bound;
+    its projection is the trajectory the profile really produces — what ``simulate`` replays.  The cost is one
+    integration of the horizon per point, ≈ 1/(n_z + nx·(S−1)) of a multiple-shooting Jacobian.
+    """
+    out, seen = [], set()
+    for x, label in points:
+        z = tr.z_of(x)
+        key = tuple(np.round(z, 12))
+        if key in seen or not np.all(np.isfinite(z)):
+            continue
+        seen.add(key)
+        try:
+            xp = tr.initial_guess(z)
+            fg = tr.nlp.fg(xp, tr.ocp.par).full().ravel()
+        except RuntimeError:  # an integration failure of this profile: not a candidate
+            continue
+        if np.all(np.isfinite(fg)) and not tr.nlp.report(fg[1:])["failed"]:
+            out.append((float(-fg[0]), xp, f"{label}, projected"))
     return out
 
 
