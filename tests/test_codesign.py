@@ -233,6 +233,53 @@ def test_ocp_inner_gradient_matches_central_differences_of_the_ocp_optimum(space
         assert e.rise_grad[i] == pytest.approx(fd, rel=2e-3), names[i]
 
 
+@pytest.mark.slow
+def test_design_and_profile_nlp_gradient_and_a_short_run(space):
+    """The design and the OCP's torque knots in one NLP (:func:`design_and_profile`).  At table 2.2 the OCP's
+    parameters built from the design evaluation's equilibria are exactly the OCP's own (the same contact form
+    finding); the plain release (z = 0) is the design evaluation's push-off (two implementations); the
+    gradient w.r.t. ``[d; z]`` (one IDAS run, n_z + n_d forward directions, the IFT through the statics)
+    matches central differences along a design and a knot direction; a short run from table 2.2 ends
+    feasible in every design group and every OCP group, higher than it started."""
+    from el_tensegrity.codesign import design_and_profile
+    from el_tensegrity.codesign.design_profile import DesignProfileProblem
+    from el_tensegrity.ocp import JumpOCP
+    from el_tensegrity.sim import IntegratorOptions
+
+    names = ("kappa_pair", "prestrain", "mass_position")
+    ev = JumpEvaluator(DesignSpace(space.model, names), robust_checks=False)
+    d = ev.space.x0
+    # the differences need the integration tighter than the OCP's default rtol 1e-4
+    ocp = JumpOCP(space.model, ev.space.to_params(d), phase="release", knots=3,
+                  options=IntegratorOptions(rtol=1e-6, atol=1e-8))
+    prob = DesignProfileProblem(ev, ocp, progress=False)
+    e0 = prob.evaluate(np.r_[d, np.zeros(3)])
+    np.testing.assert_allclose(e0.info["par"], ocp.par, rtol=0, atol=1e-12)
+    assert e0.rise_m == pytest.approx(e0.info["plain_release_rise_m"], rel=1e-5)
+    w = np.r_[d, 0.2, 0.6, 0.0]  # a brake at the release (winding actuator, envelope on)
+    grad = prob.evaluate(w).jac["rise_m"].ravel()
+    for i, h in ((1, 2e-3), (4, 1e-3)):  # prestrain; the second knot
+        vals = []
+        for sgn in (1, -1):
+            ww = w.copy()
+            ww[i] += sgn * h
+            vals.append(prob.evaluate(ww).rise_m)
+        fd = (vals[0] - vals[1]) / (2 * h)
+        assert abs(fd) > 1e-2 and grad[i] == pytest.approx(fd, rel=5e-3), (i, grad[i], fd)
+    r = design_and_profile(ev, max_iter=3, progress=False)
+    assert r.method == "design+profile" and r.profile_z.shape == (3,) and r.tau_peak_Nm == 50.0
+    assert r.start_rise_m == pytest.approx(e0.info["plain_release_rise_m"], rel=1e-3)
+    assert r.rise_m > r.start_rise_m + 0.02, (r.rise_m, r.start_rise_m, r.message)
+    s = r.summary()
+    failed = [k for k, v in s["constraints"].items() if k in ("prestress_relaxed", "prestress_compressed",
+                                                                "clearance_relaxed", "clearance_compressed",
+                                                                "joint_limits") and not v["ok"]]
+    assert not failed and "feasible" in r.message and "INFEASIBLE" not in r.message, (failed, r.message)
+    g, _, lo, hi, labels = DesignProfileProblem(ev, ocp, progress=False).stack(r.evaluation)
+    assert any(lab.startswith("ocp:") for lab in labels)
+    assert np.all(g >= lo - 1e-4) and np.all(g <= hi + 1e-4)
+
+
 # ------------------------------------------------------------------------------------------------ robustness
 def test_rests_on_face_check_on_table22_rest_states(model):
     """The "rests on a face" check (the decision-and-actuation controller's static rule) on table 2.2: the

@@ -56,20 +56,24 @@ class CodesignResult:
     history: list = field(default_factory=list)  #: (count, rise, max violation, worst group, z) per evaluation
     start_rise_m: float = float("nan")
     names: tuple = ()
+    profile_z: np.ndarray | None = None  #: the torque-profile knots (method ``design+profile``), else None
 
     @property
     def design(self) -> dict:
         return {n: float(v) for n, v in zip(self.names, self.d)}
 
     def summary(self) -> dict:
-        ev = self.evaluation
-        return {"method": self.method, "success": self.success, "message": self.message,
+        # the design's own evaluation (design+profile keeps it beside the OCP's objective and rows)
+        ev = self.evaluation.info.get("design_evaluation", self.evaluation)
+        extra = {} if self.profile_z is None else {"profile_z": [float(v) for v in self.profile_z],
+                                                   "plain_release_rise_m": float(ev.rise_m)}
+        return {**extra, "method": self.method, "success": self.success, "message": self.message,
                 "design": self.design, "tau_peak_Nm": self.tau_peak_Nm, "rise_m": self.rise_m,
                 "start_rise_m": self.start_rise_m, "mass_kg": ev.info["mass_kg"],
                 "stored_energy_J": float(ev.outputs["stored_energy_J"][0]),
                 "contact_dissipation_J": float(ev.outputs["contact_dissipation_J"][0]),
                 "n_iter": self.n_iter, "n_evaluations": self.n_evaluations, "n_gradients": self.n_gradients,
-                "wall_s": self.wall_s, "constraints": check(self.evaluation), "gates": gates(self.evaluation)}
+                "wall_s": self.wall_s, "constraints": check(ev), "gates": gates(ev)}
 
 
 def _with_gates(e: Evaluation, viol: float, worst: str) -> tuple[float, str]:
@@ -91,13 +95,17 @@ class _Cache:
         self.best = None
         self.progress = progress
 
+    def stack(self, e):
+        """The constraint rows of an evaluation: ``(g, G, lower, upper, labels)`` (:func:`~.constraints.stack`)."""
+        return stack(e, self.env)
+
     def __call__(self, z) -> Evaluation | None:
         z = np.asarray(z, float)
         if self.last_z is not None and np.array_equal(z, self.last_z):
             return self.last
         try:
             e = self.ev.evaluate(z[:-1], float(z[-1]), gradient=True)
-            g, G, lo, hi, labels = stack(e, self.env)
+            g, G, lo, hi, labels = self.stack(e)
             excess = np.maximum(lo - g, g - hi)
             viol = float(max(0.0, np.max(excess)))
             worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
@@ -149,7 +157,7 @@ def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float, trust: f
         e = cache(full(y))
         if e is None:
             return -np.ones(cache.n_rows)
-        g, _, l, h, _ = stack(e, cache.env)
+        g, _, l, h, _ = cache.stack(e)
         fin_l, fin_h = np.isfinite(l), np.isfinite(h)
         return np.r_[(g - l)[fin_l], (h - g)[fin_h]]
 
@@ -157,7 +165,7 @@ def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float, trust: f
         e = cache(full(y))
         if e is None:
             return np.zeros((cache.n_rows, free.size))
-        g, G, l, h, _ = stack(e, cache.env)
+        g, G, l, h, _ = cache.stack(e)
         Gs = G[:, free] * scale[free]
         return np.vstack([Gs[np.isfinite(l)], -Gs[np.isfinite(h)]])
 
@@ -242,7 +250,7 @@ def _result(method, cache, res, z, t0, names, start_rise, n_iter=None) -> Codesi
 
 
 def _feasible(cache, e) -> bool:
-    g, _, lo, hi, _ = stack(e, cache.env)
+    g, _, lo, hi, _ = cache.stack(e)
     return bool(np.all(g >= lo - FEAS_TOL) and np.all(g <= hi + FEAS_TOL) and gates_ok(e))
 
 
@@ -304,6 +312,31 @@ class RampAndReleaseInner:
         e.jac = {k: v[:, :n] + np.outer(v[:, -1], dtau) for k, v in e.jac.items()}
         e.info = dict(e.info, dtau_dd=dtau, inner=self.name)
         return e, float(z[-1])
+
+
+def ocp_par_of_design(evaluator: JumpEvaluator, e: Evaluation, d, tau: float):
+    """The release OCP's parameter input ``par = [x0; com_rest; p]`` of design ``d`` and ``dpar/dd``
+    (n_par × n_d) from the evaluation ``e`` at the hold torque ``tau``: ``x0 = [q_c; 0]`` (the compressed
+    equilibrium), ``com_rest`` the COM of the relaxed one, both differentiated through the implicit-function
+    theorem on their KKT systems (:meth:`~.evaluate.JumpEvaluator.equilibrium_sensitivity`), ``p`` through
+    :meth:`~.design.DesignSpace.p_expr`."""
+    import casadi as ca
+
+    sp, m = evaluator.space, evaluator.model
+    n = sp.n
+    d = np.asarray(d, float)
+    dq_c = evaluator.equilibrium_sensitivity(e.compressed, d, tau, True)[:, :n]
+    dq_r = evaluator.equilibrium_sensitivity(e.relaxed, d, tau, False)[:, :n]
+    dsym = ca.SX.sym("d", n)
+    dp = ca.Function("dp", [dsym], [ca.jacobian(sp.p_expr(dsym), dsym)])(d).full()
+    q, pp = ca.SX.sym("q", m.nq), ca.SX.sym("p", m.layout.size)
+    com = m["com"](q, ca.DM.zeros(m.nq), pp)[0]
+    p = sp.to_p(d)
+    com_v, Cq, Cp = (v.full() for v in ca.Function("dcom", [q, pp], [com, ca.jacobian(com, q),
+                                                                     ca.jacobian(com, pp)])(e.relaxed.q, p))
+    par = np.r_[e.compressed.q, np.zeros(m.nq), com_v.ravel(), p]
+    dpar = np.vstack([dq_c, np.zeros((m.nq, n)), Cq @ dq_r + Cp @ dp, dp])
+    return par, dpar
 
 
 class OCPInner:
@@ -373,8 +406,6 @@ class OCPInner:
         return Jv, dL
 
     def __call__(self, evaluator: JumpEvaluator, d, env: MotorEnvelope, warm):
-        import casadi as ca
-
         from ..ocp import best_jump
 
         sp, m = evaluator.space, evaluator.model
@@ -387,15 +418,7 @@ class OCPInner:
         ocp = r.ocp
         tau = float(ocp.hold_torque)
         e = evaluator.evaluate(d, tau, gradient=True)
-        dq_c = evaluator.equilibrium_sensitivity(e.compressed, d, tau, True)[:, :n]
-        dq_r = evaluator.equilibrium_sensitivity(e.relaxed, d, tau, False)[:, :n]
-        dsym = ca.SX.sym("d", n)
-        dp = ca.Function("dp", [dsym], [ca.jacobian(sp.p_expr(dsym), dsym)])(d).full()
-        q, pp = ca.SX.sym("q", m.nq), ca.SX.sym("p", m.layout.size)
-        com = m["com"](q, ca.DM.zeros(m.nq), pp)[0]
-        Cq, Cp = (v.full() for v in ca.Function("dcom", [q, pp], [ca.jacobian(com, q), ca.jacobian(com, pp)])(
-            e.relaxed.q, sp.to_p(d)))
-        dpar = np.vstack([dq_c, np.zeros((m.nq, n)), Cq @ dq_r + Cp @ dp, dp])
+        _, dpar = ocp_par_of_design(evaluator, e, d, tau)
         Jv, dJ = self.value_gradient_wrt_par(ocp, np.asarray(r.z, float), dpar)  # n_d forward directions
         plain = e.rise_m
         e = copy.copy(e)
