@@ -1,7 +1,7 @@
 r"""The design and the torque profile in one NLP: :func:`design_and_profile`.
 
 The variables are ``w = [d; z]``: the design ``d`` (:class:`~.design.DesignSpace`) and the knots ``z`` of the
-release-phase OCP's torque profile (:class:`el_tensegrity.ocp.JumpOCP`, ``phase="release"``: the push-off
+release-phase OCP's torque profile (:class:`~el_tensegrity.ocp.problem.JumpOCP`, ``phase="release"``: the push-off
 from the static compressed state at the hold torque τ_max, the actuator and its envelope in the dynamics).
 Maximised: the OCP's apex COM rise ``J(z, par(d))``, with ``par = [x0; com_rest; p]`` its parameter input
 (:func:`~.solve.ocp_par_of_design`).  Constraint rows:
@@ -36,7 +36,7 @@ import numpy as np
 from ..progress import activity
 from .constraints import MotorEnvelope
 from .evaluate import Evaluation, JumpEvaluator
-from .solve import FEAS_TOL, CodesignResult, _Cache, _slsqp, _with_gates, ocp_par_of_design
+from .solve import FEAS_TOL, CodesignResult, _slsqp, _with_gates, evaluate_point, ocp_par_of_design
 
 __all__ = ["design_and_profile", "DesignProfileProblem", "STATIC_GROUPS"]
 
@@ -45,9 +45,9 @@ STATIC_GROUPS = ("prestress_relaxed", "prestress_compressed", "clearance_relaxed
                  "joint_limits", "motor_envelope")
 
 
-class DesignProfileProblem(_Cache):
+class DesignProfileProblem:
     """Evaluations of ``w = [d; z]`` (cached by ``w``): the design evaluation at the hold torque with the OCP's
-    objective and rows appended.  ``ocp`` is a release-phase :class:`~el_tensegrity.ocp.JumpOCP` of the
+    objective and rows appended.  ``ocp`` is a release-phase :class:`~el_tensegrity.ocp.problem.JumpOCP` of the
     evaluator's model; its parameter values are replaced by ``par(d)`` at every point."""
 
     def __init__(self, evaluator: JumpEvaluator, ocp, envelope: MotorEnvelope | None = None,
@@ -62,7 +62,10 @@ class DesignProfileProblem(_Cache):
             raise ValueError("ocp and evaluator must describe the same robot model (the OCP's par is built from "
                              f"the evaluator's equilibria): nq {ocp.model.nq} vs {m.nq}, parameters {ocp.n_p} vs "
                              f"{m.layout.size}, fidelity {ocp.model.fidelity!r} vs {m.fidelity!r}")
-        super().__init__(evaluator, envelope or MotorEnvelope(), progress)
+        # the interface of the other methods' evaluation cache (what the trust-region SLSQP reads)
+        self.ev, self.env, self.progress = evaluator, envelope or MotorEnvelope(), progress
+        self.last_z, self.last, self.best = None, None, None
+        self.history = []  #: (count, rise, max violation, worst group, w) per evaluation
         self.ocp = ocp
         self.tau = float(ocp.hold_torque)
         self.n_d, self.n_z = evaluator.space.n, ocp.profile.n_z
@@ -116,30 +119,8 @@ class DesignProfileProblem(_Cache):
         return out
 
     def __call__(self, w) -> Evaluation | None:
-        w = np.asarray(w, float)
-        if self.last_z is not None and np.array_equal(w, self.last_z):
-            return self.last
-        try:
-            e = self.evaluate(w)
-            g, _, lo, hi, labels = self.stack(e)
-            excess = np.maximum(lo - g, g - hi)
-            viol = float(max(0.0, np.max(excess)))
-            worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-            viol, worst = _with_gates(e.info["design_evaluation"], viol, worst)
-            if viol <= FEAS_TOL and (self.best is None or e.rise_m > self.best.rise_m):
-                self.best = e
-            self.history.append((len(self.history) + 1, e.rise_m, viol, worst, w.tolist()))
-            if self.progress:
-                print(f"  eval {len(self.history):3d}: rise {e.rise_m:.4f} m (plain release "
-                      f"{e.info['plain_release_rise_m']:.4f}), max violation {viol:.2e} ({worst}), "
-                      f"{e.info['wall_s']:.1f} s", flush=True)
-        except Exception as err:  # noqa: BLE001 — a failed solve is a point SLSQP must back off from
-            e = None
-            self.history.append((len(self.history) + 1, float("nan"), float("inf"), "failed", w.tolist()))
-            if self.progress:
-                print(f"  eval {len(self.history):3d}: failed ({type(err).__name__}: {err})"[:200], flush=True)
-        self.last_z, self.last = w.copy(), e
-        return e
+        return evaluate_point(self, w, self.evaluate, gate_of=lambda e: e.info["design_evaluation"],
+                              describe=lambda e: f" (plain release {e.info['plain_release_rise_m']:.4f})")
 
     def feasible(self, e) -> bool:
         g, _, lo, hi, _ = self.stack(e)
@@ -153,7 +134,7 @@ def design_and_profile(evaluator: JumpEvaluator, ocp=None, d0=None, z0=None, *, 
                        progress: bool = True) -> CodesignResult:
     """Design and release torque profile in one NLP (see the module docstring).
 
-    ``ocp`` a release-phase :class:`~el_tensegrity.ocp.JumpOCP` (default: built for the start design with
+    ``ocp`` a release-phase :class:`~el_tensegrity.ocp.problem.JumpOCP` (default: built for the start design with
     ``knots``, ``actuator``, ``motor``); ``d0`` the start design (default the space's start), ``z0`` the start
     profile (default the plain release, ``ocp.ramp_and_release(0)``).  The result's ``d`` is the design,
     ``profile_z`` the knots, ``tau_peak_Nm`` the hold torque, ``rise_m`` the OCP's predicted apex rise;

@@ -28,7 +28,7 @@ from .constraints import MotorEnvelope, check, gates, gates_ok, stack
 from .evaluate import Evaluation, JumpEvaluator
 
 __all__ = ["CodesignResult", "simultaneous", "nested", "multistart", "METHODS", "TAU_MIN_NM",
-           "RampAndReleaseInner", "OCPInner", "FEAS_TOL"]
+           "RampAndReleaseInner", "OCPInner", "FEAS_TOL", "ocp_par_of_design"]
 
 TAU_MIN_NM = 5.0  #: smallest peak torque the inner problem considers (below it there is no jump)
 FAIL_OBJECTIVE = 10.0  #: objective (m, minimised: −rise) reported for a failed evaluation
@@ -100,30 +100,38 @@ class _Cache:
         return stack(e, self.env)
 
     def __call__(self, z) -> Evaluation | None:
-        z = np.asarray(z, float)
-        if self.last_z is not None and np.array_equal(z, self.last_z):
-            return self.last
-        try:
-            e = self.ev.evaluate(z[:-1], float(z[-1]), gradient=True)
-            g, G, lo, hi, labels = self.stack(e)
-            excess = np.maximum(lo - g, g - hi)
-            viol = float(max(0.0, np.max(excess)))
-            worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-            viol, worst = _with_gates(e, viol, worst)
-            feasible = viol <= FEAS_TOL
-            if feasible and (self.best is None or e.rise_m > self.best.rise_m):
-                self.best = e
-            self.history.append((len(self.history) + 1, e.rise_m, viol, worst, z.tolist()))
-            if self.progress:
-                print(f"  eval {len(self.history):3d}: rise {e.rise_m:.4f} m, max violation {viol:.2e} "
-                      f"({worst}), {e.info['wall_s']:.1f} s", flush=True)
-        except Exception as err:  # noqa: BLE001 — a failed solve is a point SLSQP must back off from
-            e = None
-            self.history.append((len(self.history) + 1, float("nan"), float("inf"), "failed", z.tolist()))
-            if self.progress:
-                print(f"  eval {len(self.history):3d}: failed ({type(err).__name__}: {err})"[:200], flush=True)
-        self.last_z, self.last = z.copy(), e
-        return e
+        return evaluate_point(self, z, lambda v: self.ev.evaluate(v[:-1], float(v[-1]), gradient=True))
+
+
+def evaluate_point(cache, z, evaluate, gate_of=lambda e: e, describe=lambda e: ""):
+    """One point of a cached co-design NLP (``cache``: ``last_z``, ``last``, ``best``, ``history``,
+    ``progress``, ``stack``): ``evaluate(z)``, its largest constraint violation and worst group (a failed gate of
+    ``gate_of(e)`` raises it to :data:`GATE_VIOLATION`), the best feasible point so far, one history row
+    ``(count, rise, violation, worst, z)`` and the progress line; a failed evaluation is recorded as
+    ``"failed"`` and returns None (a point SLSQP must back off from)."""
+    z = np.asarray(z, float)
+    if cache.last_z is not None and np.array_equal(z, cache.last_z):
+        return cache.last
+    try:
+        e = evaluate(z)
+        g, _, lo, hi, labels = cache.stack(e)
+        excess = np.maximum(lo - g, g - hi)
+        viol = float(max(0.0, np.max(excess)))
+        worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
+        viol, worst = _with_gates(gate_of(e), viol, worst)
+        if viol <= FEAS_TOL and (cache.best is None or e.rise_m > cache.best.rise_m):
+            cache.best = e
+        cache.history.append((len(cache.history) + 1, e.rise_m, viol, worst, z.tolist()))
+        if cache.progress:
+            print(f"  eval {len(cache.history):3d}: rise {e.rise_m:.4f} m{describe(e)}, max violation {viol:.2e} "
+                  f"({worst}), {e.info['wall_s']:.1f} s", flush=True)
+    except Exception as err:  # noqa: BLE001 — a failed solve is a point SLSQP must back off from
+        e = None
+        cache.history.append((len(cache.history) + 1, float("nan"), float("inf"), "failed", z.tolist()))
+        if cache.progress:
+            print(f"  eval {len(cache.history):3d}: failed ({type(err).__name__}: {err})"[:200], flush=True)
+    cache.last_z, cache.last = z.copy(), e
+    return e
 
 
 def _bounds(ev: JumpEvaluator):
