@@ -6,9 +6,9 @@ from the static compressed state at the hold torque τ_max, the actuator and its
 Maximised: the OCP's apex COM rise ``J(z, par(d))``, with ``par = [x0; com_rest; p]`` its parameter input
 (:func:`~.solve.ocp_par_of_design`).  Constraint rows:
 
-* the design's static groups of :mod:`~.constraints` at ``d`` (``prestress_*``, ``clearance_*``,
-  ``joint_limits``, ``motor_envelope``) with their exact Jacobians (implicit-function theorem through the
-  statics);
+* the design's static groups of :mod:`~el_tensegrity.codesign.constraints` at ``d`` (``prestress_*``,
+  ``clearance_*``, ``joint_limits``, ``motor_envelope``) with their exact Jacobians (implicit-function theorem
+  through the statics);
 * every group of the OCP at ``(z, par(d))`` (its path rows at every output sample — joint angle, joint
   clearance, motor envelope when it is rows — and the terminal ``airborne`` row), labelled ``ocp:<group>``.
 
