@@ -360,9 +360,9 @@ def test_whole_jump_winding_envelope_verified(model, params):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="multiple shooting leaves its start (rtol 1e-7 stage integrators, iterates "
-                   "projected onto their profiles) but does not converge in 15 iterations: IPOPT's best projected "
-                   "iterate 0.2829 m, 2.3 % below single shooting's 0.2895 m, in another basin (single shooting "
-                   "from there climbs to >= 0.3068 m): docs/ocp.md")
+                   "projected onto their profiles) but converges in neither SLSQP's nor IPOPT's 15 iterations "
+                   "(measured with IPOPT: best projected iterate 0.2829 m, 2.3 % below single shooting's 0.2895 m, "
+                   "in another basin: single shooting from there climbs to >= 0.3068 m): docs/ocp.md")
 def test_multiple_shooting_reaches_the_single_shooting_optimum(model, params, release_ocp):
     ss = best_jump(model, params, ocp=release_ocp, max_iter=15, verify=False, progress=False)
     ms = best_jump(model, params, ocp=release_ocp, transcription="multiple", max_iter=15, verify=False,
