@@ -36,7 +36,7 @@ import numpy as np
 from ..progress import activity
 from .constraints import MotorEnvelope
 from .evaluate import Evaluation, JumpEvaluator
-from .solve import FEAS_TOL, CodesignResult, _slsqp, _with_gates, evaluate_point, ocp_par_of_design
+from .solve import CodesignResult, _result, _slsqp, evaluate_point, ocp_par_of_design
 
 __all__ = ["design_and_profile", "DesignProfileProblem", "STATIC_GROUPS"]
 
@@ -119,13 +119,8 @@ class DesignProfileProblem:
         return out
 
     def __call__(self, w) -> Evaluation | None:
-        return evaluate_point(self, w, self.evaluate, gate_of=lambda e: e.info["design_evaluation"],
+        return evaluate_point(self, w, self.evaluate,
                               describe=lambda e: f" (plain release {e.info['plain_release_rise_m']:.4f})")
-
-    def feasible(self, e) -> bool:
-        g, _, lo, hi, _ = self.stack(e)
-        return bool(np.all(g >= lo - FEAS_TOL) and np.all(g <= hi + FEAS_TOL)
-                    and _with_gates(e.info["design_evaluation"], 0.0, "-")[0] <= FEAS_TOL)
 
 
 def design_and_profile(evaluator: JumpEvaluator, ocp=None, d0=None, z0=None, *, knots: int = 3,
@@ -154,16 +149,6 @@ def design_and_profile(evaluator: JumpEvaluator, ocp=None, d0=None, z0=None, *, 
     w0 = np.clip(np.r_[d0, z0], lo, hi)
     with activity("co-design (design + torque profile)", enabled=progress):
         res, w = _slsqp(prob, w0, lo, hi, np.arange(w0.size), max_iter, ftol, trust)
-    e = prob(w)
-    if e is None or (prob.best is not None and prob.best.rise_m > e.rise_m + 1e-9 and not prob.feasible(e)):
-        e = prob.best  # the best feasible point seen beats an infeasible or failed last iterate
-    if e is None:
-        raise RuntimeError(f"design-and-profile: no point could be evaluated ({res.message})")
-    feas = prob.feasible(e)
     n = sp.n
-    return CodesignResult(method="design+profile", d=e.z[:n], tau_peak_Nm=prob.tau, rise_m=e.rise_m,
-                          evaluation=e, success=bool(res.success) and feas,
-                          message=f"{res.message}; {'feasible' if feas else 'INFEASIBLE'}", n_iter=int(res.nit),
-                          n_evaluations=evaluator.n_evaluations, n_gradients=evaluator.n_gradients,
-                          wall_s=time.perf_counter() - t0, history=list(prob.history),
-                          start_rise_m=prob.history[0][1], names=sp.names, profile_z=e.z[n:].copy())
+    return _result("design+profile", prob, res, w, t0, sp.names, prob.history[0][1],
+                   split=lambda v: (v[:n], prob.tau, v[n:].copy()))

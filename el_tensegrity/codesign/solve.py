@@ -103,10 +103,10 @@ class _Cache:
         return evaluate_point(self, z, lambda v: self.ev.evaluate(v[:-1], float(v[-1]), gradient=True))
 
 
-def evaluate_point(cache, z, evaluate, gate_of=lambda e: e, describe=lambda e: ""):
+def evaluate_point(cache, z, evaluate, describe=lambda e: ""):
     """One point of a cached co-design NLP (``cache``: ``last_z``, ``last``, ``best``, ``history``,
-    ``progress``, ``stack``): ``evaluate(z)``, its largest constraint violation and worst group (a failed gate of
-    ``gate_of(e)`` raises it to :data:`GATE_VIOLATION`), the best feasible point so far, one history row
+    ``progress``, ``stack``): ``evaluate(z)``, its largest constraint violation and worst group (a failed gate
+    raises it to :data:`GATE_VIOLATION`), the best feasible point so far, one history row
     ``(count, rise, violation, worst, z)`` and the progress line; a failed evaluation is recorded as
     ``"failed"`` and returns None (a point SLSQP must back off from)."""
     z = np.asarray(z, float)
@@ -118,7 +118,7 @@ def evaluate_point(cache, z, evaluate, gate_of=lambda e: e, describe=lambda e: "
         excess = np.maximum(lo - g, g - hi)
         viol = float(max(0.0, np.max(excess)))
         worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-        viol, worst = _with_gates(gate_of(e), viol, worst)
+        viol, worst = _with_gates(e, viol, worst)
         if viol <= FEAS_TOL and (cache.best is None or e.rise_m > cache.best.rise_m):
             cache.best = e
         cache.history.append((len(cache.history) + 1, e.rise_m, viol, worst, z.tolist()))
@@ -241,7 +241,9 @@ def _slsqp(cache: _Cache, z0, lo, hi, free, max_iter: int, ftol: float, trust: f
     return res, full(y)
 
 
-def _result(method, cache, res, z, t0, names, start_rise, n_iter=None) -> CodesignResult:
+def _result(method, cache, res, z, t0, names, start_rise, n_iter=None, split=None) -> CodesignResult:
+    """The result at the end point ``z`` of a solve, or at the best feasible point seen when that beats it;
+    ``split(w) → (d, τ_p, profile knots or None)`` reads an evaluation's point (default ``w = [d; τ_p]``)."""
     e = cache(z)
     ok_point = e is not None
     if e is None or (cache.best is not None and cache.best.rise_m > e.rise_m + 1e-9 and not _feasible(cache, e)):
@@ -249,12 +251,13 @@ def _result(method, cache, res, z, t0, names, start_rise, n_iter=None) -> Codesi
     if e is None:
         raise RuntimeError(f"{method}: no design could be evaluated ({res.message})")
     feas = _feasible(cache, e)
-    return CodesignResult(method=method, d=e.z[:-1], tau_peak_Nm=float(e.z[-1]), rise_m=e.rise_m, evaluation=e,
+    d, tau, profile = (e.z[:-1], float(e.z[-1]), None) if split is None else split(e.z)
+    return CodesignResult(method=method, d=d, tau_peak_Nm=tau, rise_m=e.rise_m, evaluation=e,
                           success=bool(res.success) and feas and ok_point,
                           message=f"{res.message}; {'feasible' if feas else 'INFEASIBLE'}",
                           n_iter=int(res.nit if n_iter is None else n_iter), n_evaluations=cache.ev.n_evaluations,
                           n_gradients=cache.ev.n_gradients, wall_s=time.perf_counter() - t0,
-                          history=list(cache.history), start_rise_m=start_rise, names=names)
+                          history=list(cache.history), start_rise_m=start_rise, names=names, profile_z=profile)
 
 
 def _feasible(cache, e) -> bool:
