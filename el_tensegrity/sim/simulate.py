@@ -632,11 +632,11 @@ class _EventState:
             # a run that starts airborne is in a flight phase whose apex is still to come
             self.in_flight = bool(zmin[0] > 0)
         # only where the contact phase changes or ż_G crosses zero downwards can anything happen (the phase
-        # after sample k is zmin[k + 1] > 0): the loop visits those samples, in order
+        # after sample k is zmin[k + 1] > 0): the loop visits those samples, in order.  The phase carried
+        # over is that of the first sample (a scan leaves in_flight = zmin[-1] > 0, and the next chunk starts
+        # at that sample)
         air = zmin > 0
         cand = np.flatnonzero((air[1:] != air[:-1]) | ((vz[:-1] > 0) & (vz[1:] <= 0)))
-        if self.in_flight != air[0]:  # (not reached: the phase carried over is that of the first sample)
-            cand = np.union1d([0], cand)
         for k in cand:
             seg = (t[k], X[k], t[k + 1], X[k + 1])
             if not self.in_flight and zmin[k + 1] > 0:
