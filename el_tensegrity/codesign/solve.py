@@ -103,6 +103,16 @@ class _Cache:
         return evaluate_point(self, z, lambda v: self.ev.evaluate(v[:-1], float(v[-1]), gradient=True))
 
 
+def max_violation(cache, e) -> tuple[float, str]:
+    """The largest violation of ``e``'s constraint rows (``cache.stack``, each in its group's unit) and the
+    group it is in (``"-"`` when none is violated); a failed gate raises it to :data:`GATE_VIOLATION`."""
+    g, _, lo, hi, labels = cache.stack(e)
+    excess = np.maximum(lo - g, g - hi)
+    viol = float(max(0.0, np.max(excess)))
+    worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
+    return _with_gates(e, viol, worst)
+
+
 def evaluate_point(cache, z, evaluate, describe=lambda e: ""):
     """One point of a cached co-design NLP (``cache``: ``last_z``, ``last``, ``best``, ``history``,
     ``progress``, ``stack``): ``evaluate(z)``, its largest constraint violation and worst group (a failed gate
@@ -114,11 +124,7 @@ def evaluate_point(cache, z, evaluate, describe=lambda e: ""):
         return cache.last
     try:
         e = evaluate(z)
-        g, _, lo, hi, labels = cache.stack(e)
-        excess = np.maximum(lo - g, g - hi)
-        viol = float(max(0.0, np.max(excess)))
-        worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-        viol, worst = _with_gates(e, viol, worst)
+        viol, worst = max_violation(cache, e)
         if viol <= FEAS_TOL and (cache.best is None or e.rise_m > cache.best.rise_m):
             cache.best = e
         cache.history.append((len(cache.history) + 1, e.rise_m, viol, worst, z.tolist()))
@@ -469,11 +475,7 @@ def nested(evaluator: JumpEvaluator, d0=None, tau0: float | None = None, *, max_
             if e is not None:
                 # the outer sees z = [d; τ*] with the τ-column already folded into the d-columns
                 e.jac = {k: np.c_[v, np.zeros(v.shape[0])] for k, v in e.jac.items()}
-                g, _, l, h, labels = stack(e, env)
-                excess = np.maximum(l - g, g - h)
-                viol = float(max(0.0, np.max(excess)))
-                worst = labels[int(np.argmax(excess))] if viol > 0 else "-"
-                viol, worst = _with_gates(e, viol, worst)
+                viol, worst = max_violation(self, e)
                 if viol <= FEAS_TOL and (self.best is None or e.rise_m > self.best.rise_m):
                     self.best = e
                 outer_hist.append((len(outer_hist) + 1, e.rise_m, viol, worst, e.z.tolist()))
